@@ -1,0 +1,1 @@
+"""Operator HMI (reaches the PLC only through the gateway)."""

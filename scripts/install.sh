@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Installs everything the project needs into .venv (system packages via apt-get when root).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+# Debian packages the project needs (none yet; the HMI's browser tests will add chromium).
+APT_PKGS=""
+if [ -n "$APT_PKGS" ] && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  missing=""
+  for p in $APT_PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
+  if [ -n "$missing" ]; then
+    echo "install: apt-get install$missing"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
+  fi
+fi
+[ -x .venv/bin/python ] || python3 -m venv .venv
+.venv/bin/pip install -q --upgrade pip
+.venv/bin/pip install -q -e ".[test]"

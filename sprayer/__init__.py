@@ -1,0 +1,1 @@
+"""The `sprayer` command: the only code that knows every part of the system."""

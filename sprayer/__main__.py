@@ -1,0 +1,5 @@
+import sys
+
+from sprayer.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per `sprayer` subcommand; each exposes `register(subparsers)`."""
