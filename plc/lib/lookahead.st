@@ -1,0 +1,103 @@
+(* FB_LookAhead: a distance-based queue between a canopy sensor and the
+   nozzles. The sensor rides ahead_m in front of the nozzles, so what it
+   sees now must reach the valves when the nozzles have travelled ahead_m
+   further. Each change of the sensed section mask is queued with the
+   odometer reading; a queued change is applied when the odometer has
+   moved on by ahead_m - lead, where lead is how far the sprayer travels
+   while a valve opens (lead_on_m) or closes (lead_off_m), so the spray
+   edge lands on the canopy edge. Being shifted by distance, not by time,
+   a change of speed does not move the edges. A lead longer than ahead_m
+   cannot be honoured (the sensor has not seen that far): it is limited to
+   ahead_m and lead_limited says so. *)
+FUNCTION_BLOCK FB_LookAhead
+  VAR_INPUT
+    mask_in : WORD;                (* sections the sensor sees canopy for *)
+    dist_m : REAL;                 (* distance travelled since the previous call, m *)
+    ahead_m : REAL;                (* sensor ahead of the nozzles, m *)
+    lead_on_m : REAL;              (* open this far before the canopy edge, m *)
+    lead_off_m : REAL;             (* close this far before the canopy end, m *)
+  END_VAR
+  VAR_OUTPUT
+    mask_out : WORD;               (* sections to open at the nozzles *)
+    overflow : BOOL;               (* queue was full: changes merged into the newest entry *)
+    lead_limited : BOOL;           (* a lead longer than ahead_m was cut to ahead_m *)
+  END_VAR
+  VAR CONSTANT
+    QLEN : INT := 64;
+  END_VAR
+  VAR
+    odo : LREAL;                   (* odometer, m *)
+    q_pos : ARRAY [0..63] OF LREAL;(* odometer at the sensed change *)
+    q_mask : ARRAY [0..63] OF WORD;(* mask from that point on *)
+    head : INT;                    (* oldest entry *)
+    count : INT;
+    base : WORD;                   (* mask in force before the oldest entry *)
+    last_in : WORD;
+    tail : INT;
+    ahead : REAL;
+    lead_on : REAL;
+    lead_off : REAL;
+    x_on : LREAL;
+    x_off : LREAL;
+    x_min : LREAL;
+    m_on : WORD;
+    m_off : WORD;
+    i : INT;
+    idx : INT;
+  END_VAR
+
+  (* negative or NaN distances never move the odometer backwards *)
+  IF dist_m > 0.0 THEN
+    odo := odo + REAL_TO_LREAL(dist_m);
+  END_IF;
+  (* sanitise the geometry: NaN fails every comparison and becomes 0 *)
+  ahead := 0.0;
+  IF ahead_m > 0.0 THEN ahead := ahead_m; END_IF;
+  lead_on := 0.0;
+  IF lead_on_m > 0.0 THEN lead_on := lead_on_m; END_IF;
+  lead_off := 0.0;
+  IF lead_off_m > 0.0 THEN lead_off := lead_off_m; END_IF;
+  lead_limited := lead_on > ahead OR lead_off > ahead;
+  lead_on := MIN(lead_on, ahead);
+  lead_off := MIN(lead_off, ahead);
+
+  (* queue a change of the sensed mask *)
+  IF mask_in <> last_in THEN
+    last_in := mask_in;
+    IF count < QLEN THEN
+      tail := (head + count) MOD QLEN;
+      q_pos[tail] := odo;
+      q_mask[tail] := mask_in;
+      count := count + 1;
+      overflow := FALSE;
+    ELSE
+      (* full: the newest entry takes the latest mask, so the final state stays right *)
+      q_mask[(head + count - 1) MOD QLEN] := mask_in;
+      overflow := TRUE;
+    END_IF;
+  END_IF;
+
+  (* the sensed masks now under the opening and the closing look-points *)
+  x_on := odo - REAL_TO_LREAL(ahead - lead_on);
+  x_off := odo - REAL_TO_LREAL(ahead - lead_off);
+  m_on := base;
+  m_off := base;
+  FOR i := 0 TO count - 1 DO
+    idx := (head + i) MOD QLEN;
+    IF q_pos[idx] > x_on AND q_pos[idx] > x_off THEN
+      EXIT;
+    END_IF;
+    IF q_pos[idx] <= x_on THEN m_on := q_mask[idx]; END_IF;
+    IF q_pos[idx] <= x_off THEN m_off := q_mask[idx]; END_IF;
+  END_FOR;
+  (* an open section closes by the closing look-point, a closed one opens by the opening one *)
+  mask_out := (mask_out AND m_off) OR ((NOT mask_out) AND m_on);
+
+  (* entries behind both look-points are history: fold them into base *)
+  x_min := MIN(x_on, x_off);
+  WHILE count > 0 AND q_pos[head] <= x_min DO
+    base := q_mask[head];
+    head := (head + 1) MOD QLEN;
+    count := count - 1;
+  END_WHILE;
+END_FUNCTION_BLOCK

@@ -1,0 +1,352 @@
+(* FB_Sprayer: every valve decision of the orchard sprayer, once per scan.
+   All I/O arrives as parameters, so the same block runs on OpenPLC, on the
+   S7-1200 and in the soft PLC; the per-target wrapper only maps it.
+
+   Modes (the operator's choice; the hard-wired switch wins over the HMI):
+   - CONVENTIONAL: every section sprays while the main switch is on and the
+     pressure is good.
+   - SENSOR: sections follow the canopy. The source is the gateway's LiDAR
+     section data while its heartbeat is fresh (and cmd_source = AUTO), the
+     optical sensors otherwise; either goes through a distance look-ahead
+     queue so the spray starts and stops at the canopy edges. Below
+     MIN_SPEED_MPS the sections stay shut: a stopped sprayer must not
+     drench one tree.
+   Always: the emergency stop, a pressure below 1.5 bar, the main switch
+   off, or mode OFF close every valve in the same scan. *)
+FUNCTION_BLOCK FB_Sprayer
+  VAR_INPUT
+    main_switch : BOOL;            (* operator's main spray switch *)
+    estop_ok : BOOL;               (* emergency-stop chain healthy (NC): FALSE = stop *)
+    mode_switch_sensor : BOOL;     (* hard-wired mode switch: TRUE = SENSOR *)
+    pressure_raw : UINT;           (* 4-20 mA = 0-10 bar, ADC counts *)
+    flow_raw : UINT;               (* 4-20 mA = 0-1000 l/h, ADC counts *)
+    optical_left_raw : UINT;       (* 0-10 V = 0-3 m canopy distance, ADC counts *)
+    optical_right_raw : UINT;
+    height_left_raw : UINT;        (* 0-10 V = 0-5 m canopy height, ADC counts *)
+    height_right_raw : UINT;
+    raw_at_20ma : REAL := 65535.0; (* ADC counts at 20 mA *)
+    raw_at_10v : REAL := 65535.0;  (* ADC counts at 10 V *)
+    cmd_mode : INT;                (* HMI: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
+    cmd_source : INT;              (* 0 AUTO (LiDAR when fresh), 1 OPTICAL only *)
+    cmd_compensate : INT;          (* 1 = open/close early by the valve delays *)
+    gw_heartbeat : UINT;           (* gateway's heartbeat counter *)
+    speed_mps : REAL;              (* ground speed, m/s *)
+    lidar_mask_left : WORD;        (* LiDAR: canopy per section (bit k-1 = section k) *)
+    lidar_mask_right : WORD;
+    lidar_rate_left : T_SectionRates;  (* LiDAR rate setpoint per section, % of full flow *)
+    lidar_rate_right : T_SectionRates;
+    sensor_ahead_m : REAL;         (* optical sensors ahead of the nozzles, m *)
+    lidar_ahead_m : REAL;          (* LiDAR data reference ahead of the nozzles, m *)
+    valve_open_s : REAL;           (* solenoid + pipe delay to start spraying, s *)
+    valve_close_s : REAL;          (* solenoid + pipe delay to stop spraying, s *)
+    log_req_seq : UDINT;           (* flow-log record the gateway asks for *)
+  END_VAR
+  VAR_IN_OUT
+    totals : T_Totals;             (* litres per mode and side (retentive storage) *)
+  END_VAR
+  VAR_OUTPUT
+    valves_left : WORD;            (* section solenoids, bit k-1 = section k *)
+    valves_right : WORD;
+    main_valve : BOOL;
+    lamp_left : BOOL;              (* guide lamp: a left section sprays *)
+    lamp_right : BOOL;
+    alarm_lamp : BOOL;
+    active_mode : INT;             (* 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
+    source_lidar : BOOL;           (* SENSOR mode is following LiDAR data (else optical) *)
+    status : WORD;                 (* see the STS_ bits *)
+    alarms : WORD;                 (* see the ALM_ bits *)
+    pressure_bar : REAL;
+    flow_lph : REAL;
+    heartbeat_out : UINT;          (* counts scans, for the gateway's watchdog *)
+    log_head_seq : UDINT;          (* newest flow-log record, 0 = none *)
+    log_oldest_seq : UDINT;        (* oldest record still held *)
+    log_win : T_LogRecord;         (* the record asked for by log_req_seq *)
+    log_win_status : INT;          (* 0 none asked, 1 valid, 2 overwritten (gap), 3 not yet written *)
+  END_VAR
+  VAR CONSTANT
+    NUM_SECTIONS : INT := 5;
+    MODE_OFF : INT := 0;
+    MODE_CONV : INT := 1;
+    MODE_SENSOR : INT := 2;
+    SOURCE_AUTO : INT := 0;
+    SOURCE_OPTICAL : INT := 1;
+    MIN_SPEED_MPS : REAL := 0.3;   (* about 1 km/h *)
+    MAX_SPEED_MPS : REAL := 10.0;  (* faster is not a plausible reading *)
+    PRESSURE_SPAN_BAR : REAL := 10.0;
+    FLOW_SPAN_LPH : REAL := 1000.0;
+    OPTICAL_SPAN_M : REAL := 3.0;
+    HEIGHT_SPAN_M : REAL := 5.0;
+    OPTICAL_MIN_V : REAL := 0.1;   (* below: wire break *)
+    BOOM_BASE_M : REAL := 0.5;     (* bottom of section 1 (seed 001: boom at 0.5 m) *)
+    SECTION_PITCH_M : REAL := 0.6;
+    SECTION_OVERLAP_M : REAL := 0.1;
+    PWM_PERIOD_S : REAL := 1.0;
+    LOG_PERIOD_MS : UDINT := 1000;
+    ALL_SECTIONS : WORD := 16#001F;
+    (* status bits *)
+    STS_SPRAYING : WORD := 16#0001;
+    STS_PRESSURE_OK : WORD := 16#0002;
+    STS_SOURCE_LIDAR : WORD := 16#0004;
+    STS_GATEWAY_FRESH : WORD := 16#0008;
+    STS_ESTOP : WORD := 16#0010;
+    STS_BELOW_MIN_SPEED : WORD := 16#0020;
+    STS_MAIN_SWITCH : WORD := 16#0040;
+    STS_MODE_SENSOR : WORD := 16#0080;
+    STS_MODE_CONV : WORD := 16#0100;
+    STS_COMPENSATE : WORD := 16#0200;
+    (* alarm bits *)
+    ALM_PRESSURE_SENSOR : WORD := 16#0001;
+    ALM_FLOW_SENSOR : WORD := 16#0002;
+    ALM_PRESSURE_LOW : WORD := 16#0004;
+    ALM_GATEWAY_STALE : WORD := 16#0008;
+    ALM_SETPOINT_CLAMPED : WORD := 16#0010;
+    ALM_QUEUE_OVERFLOW : WORD := 16#0020;
+    ALM_OPTICAL_LEFT : WORD := 16#0040;
+    ALM_OPTICAL_RIGHT : WORD := 16#0080;
+    ALM_HEIGHT_LEFT : WORD := 16#0100;
+    ALM_HEIGHT_RIGHT : WORD := 16#0200;
+    ALM_ESTOP : WORD := 16#0400;
+    ALM_BAD_COMMAND : WORD := 16#0800;
+    ALM_LEAD_LIMITED : WORD := 16#1000;
+    ALM_SPEED_INVALID : WORD := 16#2000;
+  END_VAR
+  VAR
+    clock : FB_ScanClock;
+    pressure_in : FB_Analog420;
+    flow_in : FB_Analog420;
+    optical_left_in : FB_AnalogVolt;
+    optical_right_in : FB_AnalogVolt;
+    height_left_in : FB_AnalogVolt;
+    height_right_in : FB_AnalogVolt;
+    presence_left : FB_OpticalPresence;
+    presence_right : FB_OpticalPresence;
+    guard : FB_PressureGuard;
+    hb : FB_Heartbeat;
+    q_opt_left : FB_LookAhead;
+    q_opt_right : FB_LookAhead;
+    q_lidar_left : FB_LookAhead;
+    q_lidar_right : FB_LookAhead;
+    pwm : FB_PwmClock;
+    tot_conv_left : FB_Totalizer;
+    tot_conv_right : FB_Totalizer;
+    tot_sensor_left : FB_Totalizer;
+    tot_sensor_right : FB_Totalizer;
+    flow_log : FB_FlowLog;
+    step_s : REAL;                 (* this scan's time step, s *)
+    speed : REAL;
+    dist : REAL;
+    lead_on : REAL;
+    lead_off : REAL;
+    mode_ok : BOOL;
+    enable : BOOL;
+    slow : BOOL;
+    want_left : WORD;              (* sections requested before rate control *)
+    want_right : WORD;
+    opt_mask_left : WORD;
+    opt_mask_right : WORD;
+    duty : REAL;
+    rate : REAL;
+    bit : WORD;
+    k : INT;
+    n_left : INT;
+    n_right : INT;
+    share_left : REAL := 0.5;      (* share of the measured flow going to the left *)
+    last_sensor_mode : BOOL;       (* bucket for flow measured while mode is OFF *)
+    rec : T_LogRecord;
+    log_left_l : LREAL;            (* per-side litres since start-up, for the log *)
+    log_right_l : LREAL;
+  END_VAR
+
+  (* --- time and inputs ------------------------------------------------ *)
+  clock();
+  step_s := clock.dt_s;
+  alarms := 0;
+  pressure_in(raw := pressure_raw, raw_at_20ma := raw_at_20ma, lo := 0.0, hi := PRESSURE_SPAN_BAR);
+  flow_in(raw := flow_raw, raw_at_20ma := raw_at_20ma, lo := 0.0, hi := FLOW_SPAN_LPH);
+  optical_left_in(raw := optical_left_raw, raw_at_10v := raw_at_10v, span := OPTICAL_SPAN_M, min_valid_v := OPTICAL_MIN_V);
+  optical_right_in(raw := optical_right_raw, raw_at_10v := raw_at_10v, span := OPTICAL_SPAN_M, min_valid_v := OPTICAL_MIN_V);
+  height_left_in(raw := height_left_raw, raw_at_10v := raw_at_10v, span := HEIGHT_SPAN_M, min_valid_v := 0.0);
+  height_right_in(raw := height_right_raw, raw_at_10v := raw_at_10v, span := HEIGHT_SPAN_M, min_valid_v := 0.0);
+  pressure_bar := pressure_in.value;
+  flow_lph := flow_in.value;
+  IF pressure_in.fault THEN alarms := alarms OR ALM_PRESSURE_SENSOR; END_IF;
+  IF flow_in.fault THEN alarms := alarms OR ALM_FLOW_SENSOR; END_IF;
+  IF optical_left_in.fault THEN alarms := alarms OR ALM_OPTICAL_LEFT; END_IF;
+  IF optical_right_in.fault THEN alarms := alarms OR ALM_OPTICAL_RIGHT; END_IF;
+  IF height_left_in.fault THEN alarms := alarms OR ALM_HEIGHT_LEFT; END_IF;
+  IF height_right_in.fault THEN alarms := alarms OR ALM_HEIGHT_RIGHT; END_IF;
+
+  (* speed: NaN, negative or implausible readings count as standstill *)
+  IF speed_mps >= 0.0 AND speed_mps <= MAX_SPEED_MPS THEN
+    speed := speed_mps;
+  ELSE
+    speed := 0.0;
+    alarms := alarms OR ALM_SPEED_INVALID;
+  END_IF;
+  dist := speed * step_s;
+  slow := speed < MIN_SPEED_MPS;
+
+  (* --- supervision ---------------------------------------------------- *)
+  guard(pressure_bar := pressure_bar, sensor_fault := pressure_in.fault);
+  IF guard.low AND main_switch THEN alarms := alarms OR ALM_PRESSURE_LOW; END_IF;
+  IF NOT estop_ok THEN alarms := alarms OR ALM_ESTOP; END_IF;
+  hb(counter := gw_heartbeat);
+
+  (* --- mode: the hard-wired switch wins; an unknown command is OFF ----- *)
+  IF mode_switch_sensor THEN
+    active_mode := MODE_SENSOR;
+  ELSIF cmd_mode = MODE_CONV OR cmd_mode = MODE_SENSOR THEN
+    active_mode := cmd_mode;
+  ELSE
+    active_mode := MODE_OFF;
+    IF cmd_mode <> MODE_OFF THEN alarms := alarms OR ALM_BAD_COMMAND; END_IF;
+  END_IF;
+  IF cmd_source <> SOURCE_AUTO AND cmd_source <> SOURCE_OPTICAL THEN
+    alarms := alarms OR ALM_BAD_COMMAND;
+  END_IF;
+  source_lidar := hb.fresh AND cmd_source = SOURCE_AUTO;
+  IF active_mode = MODE_SENSOR AND cmd_source = SOURCE_AUTO AND NOT hb.fresh THEN
+    alarms := alarms OR ALM_GATEWAY_STALE;
+  END_IF;
+
+  (* --- canopy seen by each source, moved to the nozzles by distance --- *)
+  lead_on := 0.0;
+  lead_off := 0.0;
+  IF cmd_compensate = 1 THEN
+    IF valve_open_s > 0.0 THEN lead_on := speed * valve_open_s; END_IF;
+    IF valve_close_s > 0.0 THEN lead_off := speed * valve_close_s; END_IF;
+  END_IF;
+  presence_left(distance_m := optical_left_in.value, sensor_fault := optical_left_in.fault);
+  presence_right(distance_m := optical_right_in.value, sensor_fault := optical_right_in.fault);
+  opt_mask_left := 0;
+  IF presence_left.present AND NOT height_left_in.fault THEN
+    opt_mask_left := FC_HeightMask(height_m := height_left_in.value, n_sections := NUM_SECTIONS,
+                                   base_m := BOOM_BASE_M, pitch_m := SECTION_PITCH_M, overlap_m := SECTION_OVERLAP_M);
+  END_IF;
+  opt_mask_right := 0;
+  IF presence_right.present AND NOT height_right_in.fault THEN
+    opt_mask_right := FC_HeightMask(height_m := height_right_in.value, n_sections := NUM_SECTIONS,
+                                    base_m := BOOM_BASE_M, pitch_m := SECTION_PITCH_M, overlap_m := SECTION_OVERLAP_M);
+  END_IF;
+  (* all four queues run every scan so a source switch finds its queue current *)
+  q_opt_left(mask_in := opt_mask_left, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
+  q_opt_right(mask_in := opt_mask_right, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
+  q_lidar_left(mask_in := lidar_mask_left AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
+  q_lidar_right(mask_in := lidar_mask_right AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
+  IF q_opt_left.overflow OR q_opt_right.overflow OR q_lidar_left.overflow OR q_lidar_right.overflow THEN
+    alarms := alarms OR ALM_QUEUE_OVERFLOW;
+  END_IF;
+  IF cmd_compensate = 1 AND ((source_lidar AND (q_lidar_left.lead_limited OR q_lidar_right.lead_limited))
+      OR (NOT source_lidar AND (q_opt_left.lead_limited OR q_opt_right.lead_limited))) THEN
+    alarms := alarms OR ALM_LEAD_LIMITED;
+  END_IF;
+
+  (* --- what each side asks for ---------------------------------------- *)
+  IF active_mode = MODE_CONV THEN
+    want_left := ALL_SECTIONS;
+    want_right := ALL_SECTIONS;
+  ELSIF active_mode = MODE_SENSOR AND NOT slow THEN
+    IF source_lidar THEN
+      want_left := q_lidar_left.mask_out;
+      want_right := q_lidar_right.mask_out;
+    ELSE
+      want_left := q_opt_left.mask_out;
+      want_right := q_opt_right.mask_out;
+    END_IF;
+  ELSE
+    want_left := 0;
+    want_right := 0;
+  END_IF;
+
+  (* --- the interlock chain: any break closes everything this scan ----- *)
+  mode_ok := active_mode = MODE_CONV OR active_mode = MODE_SENSOR;
+  enable := main_switch AND estop_ok AND guard.ok AND mode_ok;
+
+  (* --- rate control: PWM per section (100 % except LiDAR rates) ------- *)
+  pwm(dt_s := step_s, period_s := PWM_PERIOD_S);
+  valves_left := 0;
+  valves_right := 0;
+  n_left := 0;
+  n_right := 0;
+  FOR k := 1 TO NUM_SECTIONS DO
+    bit := SHL(WORD#1, k - 1);
+    (* left *)
+    duty := 1.0;
+    IF active_mode = MODE_SENSOR AND source_lidar THEN
+      rate := lidar_rate_left[k];
+      IF NOT (rate >= 0.0 AND rate <= 100.0) THEN
+        alarms := alarms OR ALM_SETPOINT_CLAMPED;
+        IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
+      END_IF;
+      duty := rate / 100.0;
+    END_IF;
+    IF enable AND (want_left AND bit) <> 0
+       AND FC_PwmOn(phase := pwm.phase, duty := duty, offset := INT_TO_REAL(k - 1) / INT_TO_REAL(NUM_SECTIONS)) THEN
+      valves_left := valves_left OR bit;
+      n_left := n_left + 1;
+    END_IF;
+    (* right *)
+    duty := 1.0;
+    IF active_mode = MODE_SENSOR AND source_lidar THEN
+      rate := lidar_rate_right[k];
+      IF NOT (rate >= 0.0 AND rate <= 100.0) THEN
+        alarms := alarms OR ALM_SETPOINT_CLAMPED;
+        IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
+      END_IF;
+      duty := rate / 100.0;
+    END_IF;
+    IF enable AND (want_right AND bit) <> 0
+       AND FC_PwmOn(phase := pwm.phase, duty := duty, offset := INT_TO_REAL(k - 1) / INT_TO_REAL(NUM_SECTIONS)) THEN
+      valves_right := valves_right OR bit;
+      n_right := n_right + 1;
+    END_IF;
+  END_FOR;
+  main_valve := enable;
+  lamp_left := valves_left <> 0;
+  lamp_right := valves_right <> 0;
+
+  (* --- flow: split between the sides by open sections, per mode -------- *)
+  IF n_left + n_right > 0 THEN
+    share_left := INT_TO_REAL(n_left) / INT_TO_REAL(n_left + n_right);
+  END_IF;
+  IF active_mode = MODE_SENSOR THEN
+    last_sensor_mode := TRUE;
+  ELSIF active_mode = MODE_CONV THEN
+    last_sensor_mode := FALSE;
+  END_IF;
+  tot_conv_left(flow_lph := flow_lph * share_left, dt_s := step_s, run := NOT flow_in.fault AND NOT last_sensor_mode, total_l := totals.conv_left_l);
+  tot_conv_right(flow_lph := flow_lph * (1.0 - share_left), dt_s := step_s, run := NOT flow_in.fault AND NOT last_sensor_mode, total_l := totals.conv_right_l);
+  tot_sensor_left(flow_lph := flow_lph * share_left, dt_s := step_s, run := NOT flow_in.fault AND last_sensor_mode, total_l := totals.sensor_left_l);
+  tot_sensor_right(flow_lph := flow_lph * (1.0 - share_left), dt_s := step_s, run := NOT flow_in.fault AND last_sensor_mode, total_l := totals.sensor_right_l);
+  log_left_l := log_left_l + REAL_TO_LREAL(tot_conv_left.litres + tot_sensor_left.litres);
+  log_right_l := log_right_l + REAL_TO_LREAL(tot_conv_right.litres + tot_sensor_right.litres);
+
+  (* --- status, lamps, log ---------------------------------------------- *)
+  status := 0;
+  IF valves_left <> 0 OR valves_right <> 0 THEN status := status OR STS_SPRAYING; END_IF;
+  IF guard.ok THEN status := status OR STS_PRESSURE_OK; END_IF;
+  IF source_lidar THEN status := status OR STS_SOURCE_LIDAR; END_IF;
+  IF hb.fresh THEN status := status OR STS_GATEWAY_FRESH; END_IF;
+  IF NOT estop_ok THEN status := status OR STS_ESTOP; END_IF;
+  IF slow THEN status := status OR STS_BELOW_MIN_SPEED; END_IF;
+  IF main_switch THEN status := status OR STS_MAIN_SWITCH; END_IF;
+  IF active_mode = MODE_SENSOR THEN status := status OR STS_MODE_SENSOR; END_IF;
+  IF active_mode = MODE_CONV THEN status := status OR STS_MODE_CONV; END_IF;
+  IF cmd_compensate = 1 THEN status := status OR STS_COMPENSATE; END_IF;
+  alarm_lamp := alarms <> 0;
+  heartbeat_out := heartbeat_out + 1;
+
+  rec.flow_lph := flow_lph;
+  rec.pressure_bar := pressure_bar;
+  rec.left_l := LREAL_TO_REAL(log_left_l);
+  rec.right_l := LREAL_TO_REAL(log_right_l);
+  rec.valves := valves_left OR SHL(valves_right, 8);
+  IF main_valve THEN rec.valves := rec.valves OR 16#8000; END_IF;
+  rec.mode := active_mode;
+  rec.alarms := alarms;
+  flow_log(uptime_ms := clock.uptime_ms, period_ms := LOG_PERIOD_MS, rec := rec, req_seq := log_req_seq);
+  log_head_seq := flow_log.head_seq;
+  log_oldest_seq := flow_log.oldest_seq;
+  log_win := flow_log.win;
+  log_win_status := flow_log.win_status;
+END_FUNCTION_BLOCK

@@ -1,0 +1,178 @@
+(* OpenPLC wrapper of the sprayer: the located variables that form the I/O
+   list and the Modbus exchange map, and the task. It holds no logic: every
+   decision is FB_Sprayer's (plc/lib). This file is the one place that
+   declares the PLC's addresses; `sprayer plc build` derives the map file,
+   the S7-1200 exchange DB and the README tables from it.
+   Modbus (OpenPLC): %IX discrete inputs, %QX coils, %IW input registers,
+   %MW holding 1024+n, %MD holding 2048+2n (high word first), %ML 4096+4n. *)
+PROGRAM sprayer_main
+  (* --- hardware inputs --- *)
+  VAR
+    di_main_switch AT %IX0.0 : BOOL;      (* operator main spray switch *)
+    di_estop_ok AT %IX0.1 : BOOL;         (* emergency-stop chain healthy (NC), FALSE = stop *)
+    di_mode_sensor AT %IX0.2 : BOOL;      (* mode switch: TRUE = SENSOR *)
+    ai_pressure AT %IW0 : UINT;           (* pressure transmitter 4-20 mA = 0-10 bar *)
+    ai_flow AT %IW1 : UINT;               (* flowmeter 4-20 mA = 0-1000 l/h *)
+    ai_optical_left AT %IW2 : UINT;       (* optical canopy sensor left, 0-10 V = 0-3 m *)
+    ai_optical_right AT %IW3 : UINT;      (* optical canopy sensor right, 0-10 V = 0-3 m *)
+    ai_height_left AT %IW4 : UINT;        (* laser canopy height left, 0-10 V = 0-5 m *)
+    ai_height_right AT %IW5 : UINT;       (* laser canopy height right, 0-10 V = 0-5 m *)
+  END_VAR
+  (* --- hardware outputs --- *)
+  VAR
+    do_sec_left_1 AT %QX0.0 : BOOL;       (* solenoid left section 1 (lowest) *)
+    do_sec_left_2 AT %QX0.1 : BOOL;       (* solenoid left section 2 *)
+    do_sec_left_3 AT %QX0.2 : BOOL;       (* solenoid left section 3 *)
+    do_sec_left_4 AT %QX0.3 : BOOL;       (* solenoid left section 4 *)
+    do_sec_left_5 AT %QX0.4 : BOOL;       (* solenoid left section 5 (highest) *)
+    do_sec_right_1 AT %QX1.0 : BOOL;      (* solenoid right section 1 (lowest) *)
+    do_sec_right_2 AT %QX1.1 : BOOL;      (* solenoid right section 2 *)
+    do_sec_right_3 AT %QX1.2 : BOOL;      (* solenoid right section 3 *)
+    do_sec_right_4 AT %QX1.3 : BOOL;      (* solenoid right section 4 *)
+    do_sec_right_5 AT %QX1.4 : BOOL;      (* solenoid right section 5 (highest) *)
+    do_main_valve AT %QX2.0 : BOOL;       (* main valve *)
+    do_lamp_left AT %QX2.1 : BOOL;        (* guide lamp: a left section sprays *)
+    do_lamp_right AT %QX2.2 : BOOL;       (* guide lamp: a right section sprays *)
+    do_alarm AT %QX2.3 : BOOL;            (* alarm lamp *)
+  END_VAR
+  (* --- commands and setpoints from the gateway / HMI --- *)
+  VAR
+    cmd_mode AT %MW0 : INT;               (* 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
+    cmd_source AT %MW1 : INT;             (* 0 AUTO (LiDAR while fresh), 1 OPTICAL only *)
+    cmd_compensate AT %MW2 : INT;         (* 1 = look-ahead compensation of valve delays *)
+    gw_heartbeat AT %MW3 : UINT;          (* gateway heartbeat, changed at least every 100 ms *)
+    lidar_mask_left AT %MW4 : WORD;       (* LiDAR canopy per left section, bit k-1 = section k *)
+    lidar_mask_right AT %MW5 : WORD;      (* LiDAR canopy per right section *)
+    cmd_speed_mps AT %MD0 : REAL;         (* ground speed from GNSS, m/s *)
+    cfg_sensor_ahead_m AT %MD1 : REAL;    (* optical sensors ahead of the nozzles, m *)
+    cfg_lidar_ahead_m AT %MD2 : REAL;     (* LiDAR data reference ahead of the nozzles, m *)
+    cfg_valve_open_s AT %MD3 : REAL;      (* delay from valve command to spray, s *)
+    cfg_valve_close_s AT %MD4 : REAL;     (* delay from valve command to spray stop, s *)
+    log_req_seq AT %MD5 : UDINT;          (* flow-log record wanted by the gateway *)
+    lidar_rate_left_1 AT %MD6 : REAL;     (* LiDAR rate setpoint left section 1, % *)
+    lidar_rate_left_2 AT %MD7 : REAL;     (* LiDAR rate setpoint left section 2, % *)
+    lidar_rate_left_3 AT %MD8 : REAL;     (* LiDAR rate setpoint left section 3, % *)
+    lidar_rate_left_4 AT %MD9 : REAL;     (* LiDAR rate setpoint left section 4, % *)
+    lidar_rate_left_5 AT %MD10 : REAL;    (* LiDAR rate setpoint left section 5, % *)
+    lidar_rate_right_1 AT %MD11 : REAL;   (* LiDAR rate setpoint right section 1, % *)
+    lidar_rate_right_2 AT %MD12 : REAL;   (* LiDAR rate setpoint right section 2, % *)
+    lidar_rate_right_3 AT %MD13 : REAL;   (* LiDAR rate setpoint right section 3, % *)
+    lidar_rate_right_4 AT %MD14 : REAL;   (* LiDAR rate setpoint right section 4, % *)
+    lidar_rate_right_5 AT %MD15 : REAL;   (* LiDAR rate setpoint right section 5, % *)
+  END_VAR
+  (* --- status read back by the gateway / HMI --- *)
+  VAR
+    st_version AT %MW10 : UINT;           (* program version, 16#0100 = 1.0 *)
+    st_heartbeat AT %MW11 : UINT;         (* PLC heartbeat, +1 every scan *)
+    st_status AT %MW12 : WORD;            (* status bits (FB_Sprayer STS_) *)
+    st_alarms AT %MW13 : WORD;            (* alarm bits (FB_Sprayer ALM_) *)
+    st_mode AT %MW14 : INT;               (* active mode: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
+    st_valves AT %MW15 : WORD;            (* valves: bits 0-4 left, 8-12 right, 15 main *)
+    log_win_status AT %MW16 : INT;        (* 0 none asked, 1 valid, 2 overwritten (gap), 3 not yet *)
+    log_win_valves AT %MW17 : WORD;       (* log record: valves *)
+    log_win_mode AT %MW18 : INT;          (* log record: active mode *)
+    log_win_alarms AT %MW19 : WORD;       (* log record: alarms *)
+    st_pressure_bar AT %MD20 : REAL;      (* supply pressure, bar *)
+    st_flow_lph AT %MD21 : REAL;          (* flow, l/h *)
+    log_head_seq AT %MD22 : UDINT;        (* newest flow-log record *)
+    log_oldest_seq AT %MD23 : UDINT;      (* oldest flow-log record still held *)
+    log_win_seq AT %MD24 : UDINT;         (* log record: sequence number *)
+    log_win_time_ms AT %MD25 : UDINT;     (* log record: PLC uptime, ms *)
+    log_win_flow_lph AT %MD26 : REAL;     (* log record: flow, l/h *)
+    log_win_pressure_bar AT %MD27 : REAL; (* log record: pressure, bar *)
+    log_win_left_l AT %MD28 : REAL;       (* log record: litres left since start-up *)
+    log_win_right_l AT %MD29 : REAL;      (* log record: litres right since start-up *)
+  END_VAR
+  (* --- totals: %ML is what OpenPLC persists across a power cycle --- *)
+  VAR
+    tot_conv_left_l AT %ML0 : LREAL;      (* litres, conventional mode, left *)
+    tot_conv_right_l AT %ML1 : LREAL;     (* litres, conventional mode, right *)
+    tot_sensor_left_l AT %ML2 : LREAL;    (* litres, sensor mode, left *)
+    tot_sensor_right_l AT %ML3 : LREAL;   (* litres, sensor mode, right *)
+  END_VAR
+  VAR CONSTANT
+    PROGRAM_VERSION : UINT := 16#0100;
+  END_VAR
+  VAR
+    sprayer : FB_Sprayer;
+    rates_left : T_SectionRates;
+    rates_right : T_SectionRates;
+    totals : T_Totals;
+  END_VAR
+
+  (* inputs to the block *)
+  rates_left[1] := lidar_rate_left_1;
+  rates_left[2] := lidar_rate_left_2;
+  rates_left[3] := lidar_rate_left_3;
+  rates_left[4] := lidar_rate_left_4;
+  rates_left[5] := lidar_rate_left_5;
+  rates_right[1] := lidar_rate_right_1;
+  rates_right[2] := lidar_rate_right_2;
+  rates_right[3] := lidar_rate_right_3;
+  rates_right[4] := lidar_rate_right_4;
+  rates_right[5] := lidar_rate_right_5;
+  totals.conv_left_l := tot_conv_left_l;
+  totals.conv_right_l := tot_conv_right_l;
+  totals.sensor_left_l := tot_sensor_left_l;
+  totals.sensor_right_l := tot_sensor_right_l;
+
+  sprayer(main_switch := di_main_switch, estop_ok := di_estop_ok, mode_switch_sensor := di_mode_sensor,
+          pressure_raw := ai_pressure, flow_raw := ai_flow,
+          optical_left_raw := ai_optical_left, optical_right_raw := ai_optical_right,
+          height_left_raw := ai_height_left, height_right_raw := ai_height_right,
+          cmd_mode := cmd_mode, cmd_source := cmd_source, cmd_compensate := cmd_compensate,
+          gw_heartbeat := gw_heartbeat, speed_mps := cmd_speed_mps,
+          lidar_mask_left := lidar_mask_left, lidar_mask_right := lidar_mask_right,
+          lidar_rate_left := rates_left, lidar_rate_right := rates_right,
+          sensor_ahead_m := cfg_sensor_ahead_m, lidar_ahead_m := cfg_lidar_ahead_m,
+          valve_open_s := cfg_valve_open_s, valve_close_s := cfg_valve_close_s,
+          log_req_seq := log_req_seq, totals := totals);
+
+  (* outputs of the block *)
+  tot_conv_left_l := totals.conv_left_l;
+  tot_conv_right_l := totals.conv_right_l;
+  tot_sensor_left_l := totals.sensor_left_l;
+  tot_sensor_right_l := totals.sensor_right_l;
+  do_sec_left_1 := (sprayer.valves_left AND 16#0001) <> 0;
+  do_sec_left_2 := (sprayer.valves_left AND 16#0002) <> 0;
+  do_sec_left_3 := (sprayer.valves_left AND 16#0004) <> 0;
+  do_sec_left_4 := (sprayer.valves_left AND 16#0008) <> 0;
+  do_sec_left_5 := (sprayer.valves_left AND 16#0010) <> 0;
+  do_sec_right_1 := (sprayer.valves_right AND 16#0001) <> 0;
+  do_sec_right_2 := (sprayer.valves_right AND 16#0002) <> 0;
+  do_sec_right_3 := (sprayer.valves_right AND 16#0004) <> 0;
+  do_sec_right_4 := (sprayer.valves_right AND 16#0008) <> 0;
+  do_sec_right_5 := (sprayer.valves_right AND 16#0010) <> 0;
+  do_main_valve := sprayer.main_valve;
+  do_lamp_left := sprayer.lamp_left;
+  do_lamp_right := sprayer.lamp_right;
+  do_alarm := sprayer.alarm_lamp;
+  st_version := PROGRAM_VERSION;
+  st_heartbeat := sprayer.heartbeat_out;
+  st_status := sprayer.status;
+  st_alarms := sprayer.alarms;
+  st_mode := sprayer.active_mode;
+  st_valves := sprayer.valves_left OR SHL(sprayer.valves_right, 8);
+  IF sprayer.main_valve THEN st_valves := st_valves OR 16#8000; END_IF;
+  st_pressure_bar := sprayer.pressure_bar;
+  st_flow_lph := sprayer.flow_lph;
+  log_head_seq := sprayer.log_head_seq;
+  log_oldest_seq := sprayer.log_oldest_seq;
+  log_win_status := sprayer.log_win_status;
+  log_win_seq := sprayer.log_win.seq;
+  log_win_time_ms := sprayer.log_win.time_ms;
+  log_win_flow_lph := sprayer.log_win.flow_lph;
+  log_win_pressure_bar := sprayer.log_win.pressure_bar;
+  log_win_left_l := sprayer.log_win.left_l;
+  log_win_right_l := sprayer.log_win.right_l;
+  log_win_valves := sprayer.log_win.valves;
+  log_win_mode := sprayer.log_win.mode;
+  log_win_alarms := sprayer.log_win.alarms;
+END_PROGRAM
+
+CONFIGURATION Config0
+  RESOURCE Res0 ON PLC
+    TASK main_task(INTERVAL := T#10ms, PRIORITY := 0);
+    PROGRAM instance0 WITH main_task : sprayer_main;
+  END_RESOURCE
+END_CONFIGURATION
