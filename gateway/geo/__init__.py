@@ -1,0 +1,1 @@
+"""Georeferencing: trajectory bearing, UTM, tree positions beside the track, maps."""

@@ -1,0 +1,1 @@
+"""GNSS input: NMEA 0183 parsing and validation, fix records, serial and log sources."""

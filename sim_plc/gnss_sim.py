@@ -1,0 +1,362 @@
+"""Simulated u-blox receiver: a track becomes NMEA 0183 (RMC, VTG, GGA per epoch), served
+over a pty (a serial line) or a TCP socket, with optional corruption and dropouts.
+
+Track times t_s are seconds after `epoch_s` (POSIX). A corrupted sentence has one body
+character changed, so its checksum no longer matches; a dropout interval sends nothing;
+a no-fix interval sends GGA quality 0 and RMC status V, as a receiver that lost lock does.
+
+    python -m sim_plc.gnss_sim RUN/track.csv --pty          # prints the device to open
+    python -m sim_plc.gnss_sim RUN/track.csv --out run.nmea
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as dt
+import math
+import os
+import random
+import select
+import socket
+import sys
+import threading
+import time
+import tty
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+KNOT_MPS = 1852.0 / 3600.0
+DEFAULT_EPOCH_S = dt.datetime(2023, 3, 15, 10, 0, 0, tzinfo=dt.timezone.utc).timestamp()
+
+
+@dataclass(frozen=True)
+class TrackSamples:
+    t_s: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    speed_mps: np.ndarray
+
+
+def read_track_csv(path: str | Path) -> TrackSamples:
+    """A simulated run's track.csv (t_s, east_m, north_m, lat_deg, lon_deg, speed_mps)."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        raise ValueError(f"{path}: no track rows")
+    missing = {"t_s", "lat_deg", "lon_deg", "speed_mps"} - set(rows[0])
+    if missing:
+        raise ValueError(f"{path}: track lacks columns {', '.join(sorted(missing))}")
+    col = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
+    return TrackSamples(col("t_s"), col("lat_deg"), col("lon_deg"), col("speed_mps"))
+
+
+@dataclass(frozen=True)
+class GnssSimConfig:
+    epoch_s: float = DEFAULT_EPOCH_S   # POSIX time of track t_s = 0
+    talker: str = "GN"
+    quality: int = 4                    # RTK fixed, as a survey-grade u-blox F9P gives
+    num_sats: int = 14
+    hdop: float = 0.7
+    alt_m: float = 35.0
+    geoid_sep_m: float = 50.0
+    minute_decimals: int = 6            # u-blox default is 5 (about 2 cm); high-precision mode 7
+    noise_m: float = 0.0                # position noise, std per axis
+    corrupt_fraction: float = 0.0       # share of sentences whose checksum is broken
+    dropouts: tuple[tuple[float, float], ...] = ()   # t_s intervals with no output at all
+    no_fix: tuple[tuple[float, float], ...] = ()     # t_s intervals reporting loss of lock
+    high_hdop: tuple[tuple[float, float], ...] = ()  # t_s intervals with HDOP 9.9
+    seed: int = 1
+
+
+@dataclass
+class NmeaEpoch:
+    t_s: float
+    lines: list[str]
+    corrupted: int = 0
+
+
+@dataclass
+class SimStats:
+    epochs: int = 0
+    sentences: int = 0
+    corrupted: int = 0
+    dropped_epochs: int = 0
+    no_fix_epochs: int = 0
+    high_hdop_epochs: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def nmea_checksum(body: str) -> int:
+    v = 0
+    for b in body.encode("ascii"):
+        v ^= b
+    return v
+
+
+def sentence(body: str) -> str:
+    return f"${body}*{nmea_checksum(body):02X}\r\n"
+
+
+def _lat_field(lat: float, dec: int) -> str:
+    a = abs(lat)
+    deg = int(a)
+    minutes = round((a - deg) * 60.0, dec)
+    if minutes >= 60.0:
+        deg, minutes = deg + 1, 0.0
+    return f"{deg:02d}{minutes:0{3 + dec}.{dec}f},{'N' if lat >= 0 else 'S'}"
+
+
+def _lon_field(lon: float, dec: int) -> str:
+    a = abs(lon)
+    deg = int(a)
+    minutes = round((a - deg) * 60.0, dec)
+    if minutes >= 60.0:
+        deg, minutes = deg + 1, 0.0
+    return f"{deg:03d}{minutes:0{3 + dec}.{dec}f},{'E' if lon >= 0 else 'W'}"
+
+
+def _utc_fields(posix_s: float) -> tuple[str, str]:
+    centi = round(posix_s * 100)
+    t = dt.datetime.fromtimestamp(centi // 100, dt.timezone.utc)
+    return f"{t:%H%M%S}.{centi % 100:02d}", f"{t:%d%m%y}"
+
+
+def _course_deg(lat1, lon1, lat2, lon2) -> float:
+    p1, p2, dl = math.radians(lat1), math.radians(lat2), math.radians(lon2 - lon1)
+    y = math.sin(dl) * math.cos(p2)
+    x = math.cos(p1) * math.sin(p2) - math.sin(p1) * math.cos(p2) * math.cos(dl)
+    return math.degrees(math.atan2(y, x)) % 360.0
+
+
+def _inside(t: float, intervals) -> bool:
+    return any(a <= t < b for a, b in intervals)
+
+
+def _corrupt(line: str, rng: random.Random) -> str:
+    """Change one character between '$' and '*' to another printable one."""
+    star = line.rindex("*")
+    i = rng.randrange(1, star)
+    old = line[i]
+    new = rng.choice([c for c in "0123456789ABCDEFGNSW." if c != old])
+    return line[:i] + new + line[i + 1:]
+
+
+def track_to_epochs(track: TrackSamples, cfg: GnssSimConfig = GnssSimConfig()) -> tuple[list[NmeaEpoch], SimStats]:
+    """One epoch (RMC, VTG, GGA, in u-blox order) per track sample."""
+    rng = random.Random(cfg.seed)
+    nrng = np.random.default_rng(cfg.seed)
+    stats = SimStats()
+    n = track.t_s.size
+    m_lat = 111132.92
+    epochs: list[NmeaEpoch] = []
+    for i in range(n):
+        t = float(track.t_s[i])
+        if _inside(t, cfg.dropouts):
+            stats.dropped_epochs += 1
+            continue
+        lat, lon = float(track.lat_deg[i]), float(track.lon_deg[i])
+        if cfg.noise_m > 0:
+            de, dn = nrng.normal(0.0, cfg.noise_m, 2)
+            lat += dn / m_lat
+            lon += de / (m_lat * math.cos(math.radians(lat)))
+        j0, j1 = (i, i + 1) if i + 1 < n else (i - 1, i)
+        course = _course_deg(track.lat_deg[j0], track.lon_deg[j0], track.lat_deg[j1], track.lon_deg[j1]) \
+            if n > 1 else 0.0
+        speed = float(track.speed_mps[i])
+        hhmmss, ddmmyy = _utc_fields(cfg.epoch_s + t)
+        lost = _inside(t, cfg.no_fix)
+        hdop = 9.9 if _inside(t, cfg.high_hdop) else cfg.hdop
+        stats.no_fix_epochs += lost
+        stats.high_hdop_epochs += (hdop != cfg.hdop) and not lost
+        pos_lat, pos_lon = _lat_field(lat, cfg.minute_decimals), _lon_field(lon, cfg.minute_decimals)
+        tk = cfg.talker
+        if lost:
+            lines = [sentence(f"{tk}RMC,{hhmmss},V,,,,,,,{ddmmyy},,,N,V"),
+                     sentence(f"{tk}VTG,,T,,M,,N,,K,N"),
+                     sentence(f"{tk}GGA,{hhmmss},,,,,0,00,99.99,,,,,,")]
+        else:
+            mode = "R" if cfg.quality == 4 else "F" if cfg.quality == 5 else "D" if cfg.quality == 2 else "A"
+            lines = [
+                sentence(f"{tk}RMC,{hhmmss},A,{pos_lat},{pos_lon},{speed / KNOT_MPS:.3f},{course:.2f},{ddmmyy},,,{mode},V"),
+                sentence(f"{tk}VTG,{course:.2f},T,,M,{speed / KNOT_MPS:.3f},N,{speed * 3.6:.3f},K,{mode}"),
+                sentence(f"{tk}GGA,{hhmmss},{pos_lat},{pos_lon},{cfg.quality},{cfg.num_sats:02d},{hdop:.2f},"
+                         f"{cfg.alt_m:.1f},M,{cfg.geoid_sep_m:.1f},M,,"),
+            ]
+        ep = NmeaEpoch(t, [])
+        for line in lines:
+            if cfg.corrupt_fraction > 0 and rng.random() < cfg.corrupt_fraction:
+                line = _corrupt(line, rng)
+                ep.corrupted += 1
+            ep.lines.append(line)
+        stats.epochs += 1
+        stats.sentences += len(ep.lines)
+        stats.corrupted += ep.corrupted
+        epochs.append(ep)
+    return epochs, stats
+
+
+def write_nmea_log(epochs: list[NmeaEpoch], path: str | Path) -> None:
+    with open(path, "w", newline="") as fh:
+        for ep in epochs:
+            fh.writelines(ep.lines)
+
+
+class _Streamer:
+    """Writes epochs in a thread, paced by their times divided by `speedup` (None: at once)."""
+
+    def __init__(self, epochs: list[NmeaEpoch], speedup: float | None):
+        self._epochs = epochs
+        self._speedup = speedup
+        self._stop = threading.Event()
+        self.done = threading.Event()
+
+    def _run(self, write) -> None:
+        t0 = time.monotonic()
+        first = self._epochs[0].t_s if self._epochs else 0.0
+        try:
+            for ep in self._epochs:
+                if self._speedup:
+                    wait = (ep.t_s - first) / self._speedup - (time.monotonic() - t0)
+                    if wait > 0 and self._stop.wait(wait):
+                        return
+                if not write("".join(ep.lines).encode("ascii")) or self._stop.is_set():
+                    return
+        finally:
+            self.done.set()
+
+
+class PtyNmeaServer(_Streamer):
+    """A pseudo-terminal: the gateway opens `device` as it would /dev/ttyACM0."""
+
+    def __init__(self, epochs: list[NmeaEpoch], speedup: float | None = None):
+        super().__init__(epochs, speedup)
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no echo, no CR/LF translation: bytes as a UART delivers them
+        self.device = os.ttyname(self._slave)
+        self._thread = threading.Thread(target=self._run, args=(self._write,), daemon=True)
+
+    def start(self) -> "PtyNmeaServer":
+        self._thread.start()
+        return self
+
+    def _write(self, data: bytes) -> bool:
+        view = memoryview(data)
+        while view:
+            _, w, _ = select.select([], [self._master], [], 0.1)
+            if self._stop.is_set():
+                return False
+            if w:
+                view = view[os.write(self._master, view):]
+        return True
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+class TcpNmeaServer(_Streamer):
+    """A TCP socket on 127.0.0.1 (an NTRIP-less 'socket://' serial bridge); one client."""
+
+    def __init__(self, epochs: list[NmeaEpoch], speedup: float | None = None, port: int = 0):
+        super().__init__(epochs, speedup)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._sock.bind(("127.0.0.1", port))
+        self._sock.listen(1)
+        self.port = self._sock.getsockname()[1]
+        self.url = f"socket://127.0.0.1:{self.port}"
+        self._conn: socket.socket | None = None
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+
+    def start(self) -> "TcpNmeaServer":
+        self._thread.start()
+        return self
+
+    def _serve(self) -> None:
+        self._sock.settimeout(0.1)
+        while not self._stop.is_set():
+            try:
+                self._conn, _ = self._sock.accept()
+                break
+            except socket.timeout:
+                continue
+        if self._conn is not None:
+            self._run(self._send)
+
+    def _send(self, data: bytes) -> bool:
+        try:
+            self._conn.sendall(data)
+            return True
+        except OSError:
+            return False
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        for s in (self._conn, self._sock):
+            if s is not None:
+                s.close()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def _intervals(text: str | None) -> tuple[tuple[float, float], ...]:
+    if not text:
+        return ()
+    out = []
+    for part in text.split(","):
+        a, b = part.split(":")
+        out.append((float(a), float(b)))
+    return tuple(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sim_plc.gnss_sim", description=__doc__.splitlines()[0])
+    ap.add_argument("track", help="track.csv of a simulated run")
+    where = ap.add_mutually_exclusive_group(required=True)
+    where.add_argument("--out", help="write an NMEA log here")
+    where.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal")
+    where.add_argument("--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (0: any)")
+    ap.add_argument("--speedup", type=float, default=1.0, help="playback speed for --pty/--tcp")
+    ap.add_argument("--corrupt", type=float, default=0.0, help="share of sentences with a bad checksum")
+    ap.add_argument("--dropouts", help="t0:t1[,t0:t1] seconds with no output")
+    ap.add_argument("--no-fix", help="t0:t1[,t0:t1] seconds reporting no fix")
+    ap.add_argument("--noise", type=float, default=0.0, help="position noise std (m)")
+    a = ap.parse_args(argv)
+    cfg = GnssSimConfig(corrupt_fraction=a.corrupt, dropouts=_intervals(a.dropouts),
+                        no_fix=_intervals(a.no_fix), noise_m=a.noise)
+    epochs, stats = track_to_epochs(read_track_csv(a.track), cfg)
+    if a.out:
+        write_nmea_log(epochs, a.out)
+        print(f"{a.out}: {stats.epochs} epochs, {stats.sentences} sentences, {stats.corrupted} corrupted")
+        return 0
+    server = PtyNmeaServer(epochs, a.speedup) if a.pty else TcpNmeaServer(epochs, a.speedup, a.tcp)
+    with server:
+        print(server.device if a.pty else server.url, flush=True)
+        try:
+            while not server.done.wait(0.5):
+                pass
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
