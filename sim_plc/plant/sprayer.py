@@ -1,0 +1,194 @@
+"""The simulated sprayer: motion, optical and height sensors, section valves, pipes,
+nozzles, pump/manifold, pressure transmitter and flowmeter.
+
+It is stepped once per PLC scan. In: the PLC's outputs (one bool per section, left
+1..N then right 1..N, and the main valve). Out: the PLC's raw analog inputs in
+`inputs`, and what really happened at the nozzles (`spray_left` / `spray_right`, a
+bit per section that sprays at or above the threshold flow), which is what the lab
+measures. Plain Python floats on purpose: one step must cost a few microseconds.
+"""
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from sim_plc.plant.course import Course, Target, validate_course
+from sim_plc.plant.params import ParamError, PlantParams
+from sim_plc.plant.signals import RAW_MAX, ma_raw, volt_raw
+
+CLOSED, OPENING, OPEN, CLOSING = 0, 1, 2, 3
+_DRAINED_BAR = 1e-4  # below this a pipe counts as empty (keeps idle sections on the fast path)
+
+
+@dataclass(slots=True)
+class PlantInputs:
+    """Raw 16-bit values for the PLC's analog inputs (io_contract names without the ai_ prefix)."""
+    optical_left: int = RAW_MAX
+    optical_right: int = RAW_MAX
+    height_left: int = 0
+    height_right: int = 0
+    pressure: int = 0
+    flow: int = 0
+
+
+def gamma_draw(rng: random.Random, mean: float, sd: float) -> float:
+    """A positive random delay with the given mean and SD (exactly `mean` when sd = 0)."""
+    if sd <= 0.0 or mean <= 0.0:
+        return mean
+    k = (mean / sd) ** 2
+    return rng.gammavariate(k, mean / k)
+
+
+class _SideView:
+    """The targets on one side, scanned by a pointer that only moves forward."""
+    __slots__ = ("targets", "idx")
+
+    def __init__(self, targets: list[Target]):
+        self.targets = targets
+        self.idx = 0
+
+    def at(self, x: float) -> Target | None:
+        ts = self.targets
+        i = self.idx
+        while i < len(ts) and x >= ts[i].x_end:
+            i += 1
+        self.idx = i
+        if i < len(ts) and ts[i].x_start <= x:
+            return ts[i]
+        return None
+
+
+class SprayerPlant:
+    def __init__(self, params: PlantParams, course: Course, rng: random.Random, tick_s: float):
+        if tick_s <= 0:
+            raise ParamError(f"tick_s = {tick_s}: the scan interval must be > 0")
+        validate_course(course, params.speed_mps * (1 + 3 * params.speed_noise_rel), tick_s)
+        self.params = p = params
+        self.tick_s = tick_s
+        self.n_sections = n = p.sections
+        # constants of one scan (the step is hot: nothing is recomputed per scan)
+        self._phi = math.exp(-tick_s / p.speed_noise_tau_s)
+        self._speed_kick = p.speed_noise_rel * math.sqrt(1 - self._phi ** 2)
+        self._a_fill = 1 - math.exp(-tick_s / p.pipe_fill_tau_s)
+        self._a_manifold = 1 - math.exp(-tick_s / p.manifold_tau_s)
+        self._a_pump = 1 - math.exp(-tick_s / p.pump_tau_s)
+        self._a_meter = 1 - math.exp(-tick_s / p.flowmeter_tau_s)
+        self._q_ref = p.nozzle_flow_lps * p.nozzles_per_section
+        self._inv_p_ref = 1.0 / p.nozzle_ref_pressure_bar
+        self._p_on = p.spray_on_pressure_bar
+        self._flow_sd = p.flow_noise_rel * p.flow_fs_lps
+        self.inputs = PlantInputs()
+        self.pump_running = True
+        # hydraulic state survives between passes: the pump keeps running
+        self.t = 0.0
+        self.supply_bar = 0.0
+        self.manifold_bar = 0.0
+        self.meter_lps = 0.0
+        self.state = [CLOSED] * (2 * n)
+        self.deadline = [0.0] * (2 * n)
+        self.pipe_bar = [0.0] * (2 * n)
+        self._decay = [1.0] * (2 * n)
+        self.total_flow_lps = 0.0
+        self.spray_left = 0
+        self.spray_right = 0
+        self.new_pass(course, rng)
+
+    def new_pass(self, course: Course, rng: random.Random) -> None:
+        """Back to x = 0 for a fresh pass with a fresh random draw; hydraulics carry on."""
+        validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
+        p = self.params
+        self.course = course
+        self.rng = rng
+        self.x = 0.0
+        self.speed_mps = p.speed_mps
+        self._speed_err = 0.0
+        self.latency_s = gamma_draw(rng, p.detect_latency_s, p.detect_latency_sd_s)
+        self._views = {s: _SideView([t for t in course.targets if t.side == s]) for s in ("left", "right")}
+
+    def _sense(self, side: str, xs: float) -> tuple[int, int]:
+        t = self._views[side].at(xs)
+        p = self.params
+        if t is None:
+            return RAW_MAX, 0
+        height = volt_raw(t.z_high, p.height_range_m)
+        if t.z_low <= p.optical_height_m <= t.z_high and t.lateral_m < p.optical_range_m:
+            d = t.lateral_m + (self.rng.gauss(0.0, p.optical_noise_m) if p.optical_noise_m else 0.0)
+            return volt_raw(d, p.optical_range_m), height
+        return RAW_MAX, height
+
+    def step(self, dt: float, sections: list[bool], main_valve: bool) -> PlantInputs:
+        """Advance by dt (s) under the given PLC outputs; returns the PLC's next inputs."""
+        p = self.params
+        rng = self.rng
+        t = self.t = self.t + dt
+        # motion: set speed with a correlated (Ornstein-Uhlenbeck) fluctuation
+        if self._speed_kick:
+            self._speed_err = self._speed_err * self._phi + self._speed_kick * rng.gauss(0.0, 1.0)
+        v = self.speed_mps = p.speed_mps * (1.0 + self._speed_err)
+        self.x += v * dt
+        # sensors see where they were one detection latency ago
+        xs = self.x + p.sensor_ahead_m - self.latency_s * v
+        inp = self.inputs
+        inp.optical_left, inp.height_left = self._sense("left", xs)
+        inp.optical_right, inp.height_right = self._sense("right", xs)
+        # valves (electrical delay) and the pipe from each valve to its nozzle
+        state, deadline, pipe, decay = self.state, self.deadline, self.pipe_bar, self._decay
+        pm = self.manifold_bar
+        a_fill, p_on, p_check = self._a_fill, self._p_on, p.check_valve_bar
+        q_total = 0.0
+        spray = 0
+        for i in range(len(state)):
+            cmd = sections[i]
+            s = state[i]
+            if s == CLOSED:
+                if cmd:
+                    state[i] = s = OPENING
+                    deadline[i] = t + gamma_draw(rng, p.valve_open_delay_s, p.valve_open_jitter_s)
+                elif pipe[i] == 0.0:
+                    continue
+            elif s == OPEN:
+                if not cmd:
+                    state[i] = s = CLOSING
+                    deadline[i] = t + gamma_draw(rng, p.valve_close_delay_s, p.valve_close_jitter_s)
+            elif s == OPENING:
+                if not cmd:
+                    state[i] = s = CLOSED  # de-energized before the plunger moved
+                elif t >= deadline[i]:
+                    state[i] = s = OPEN
+            elif cmd:
+                state[i] = s = OPEN        # re-energized before it closed
+            elif t >= deadline[i]:
+                state[i] = s = CLOSED
+                tau = p.pipe_drain_tau_s * (1.0 + p.pipe_drain_jitter_rel * rng.gauss(0.0, 1.0)
+                                            if p.pipe_drain_jitter_rel else 1.0)
+                decay[i] = math.exp(-dt / max(tau, 0.1 * p.pipe_drain_tau_s))
+            pb = pipe[i]
+            if s == OPEN or s == CLOSING:
+                pb += (pm - pb) * a_fill
+            else:
+                pb *= decay[i]
+                if pb < _DRAINED_BAR:
+                    pb = 0.0
+            pipe[i] = pb
+            if pb > p_check:
+                q_total += self._q_ref * math.sqrt(pb * self._inv_p_ref)
+                if pb >= p_on:
+                    spray |= 1 << i
+        n = self.n_sections
+        self.spray_left = spray & ((1 << n) - 1)
+        self.spray_right = spray >> n
+        self.total_flow_lps = q_total
+        # pump regulator: supply pressure, which the transmitter reads ahead of the main
+        # valve (the PLC must see it before it opens), drops with the flow drawn
+        target = p.regulator_pressure_bar - p.line_loss_bar_per_lps2 * q_total * q_total \
+            if self.pump_running else 0.0
+        ps = self.supply_bar = self.supply_bar + (target - self.supply_bar) * self._a_pump
+        # the manifold behind the main valve follows the supply, or bleeds through the sections
+        self.manifold_bar = pm + ((ps if main_valve else 0.0) - pm) * self._a_manifold
+        # flowmeter on the supply line (pipe compliance neglected: what sprays has passed it)
+        self.meter_lps += (q_total - self.meter_lps) * self._a_meter
+        reading = self.meter_lps + (rng.gauss(0.0, self._flow_sd) if self._flow_sd else 0.0)
+        inp.pressure = ma_raw(ps, p.pressure_fs_bar)
+        inp.flow = ma_raw(reading, p.flow_fs_lps)
+        return inp
