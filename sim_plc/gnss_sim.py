@@ -228,7 +228,11 @@ class _Streamer:
 
 
 class PtyNmeaServer(_Streamer):
-    """A pseudo-terminal: the gateway opens `device` as it would /dev/ttyACM0."""
+    """A pseudo-terminal: the gateway opens `device` as it would /dev/ttyACM0.
+
+    Streaming begins at start(): pyserial flushes its input when it opens a port, so a
+    reader that wants the first epoch opens the device before start().
+    """
 
     def __init__(self, epochs: list[NmeaEpoch], speedup: float | None = None):
         super().__init__(epochs, speedup)
@@ -261,14 +265,18 @@ class PtyNmeaServer(_Streamer):
                 pass
 
     def __enter__(self):
-        return self.start()
+        return self
 
     def __exit__(self, *exc):
         self.stop()
 
 
 class TcpNmeaServer(_Streamer):
-    """A TCP socket on 127.0.0.1 (an NTRIP-less 'socket://' serial bridge); one client."""
+    """A TCP socket on 127.0.0.1, as a serial-to-network bridge offers; one client.
+
+    The stream to the client begins once it has connected and start() was called
+    (pyserial's socket:// flushes what arrives while it opens).
+    """
 
     def __init__(self, epochs: list[NmeaEpoch], speedup: float | None = None, port: int = 0):
         super().__init__(epochs, speedup)
@@ -279,10 +287,12 @@ class TcpNmeaServer(_Streamer):
         self.port = self._sock.getsockname()[1]
         self.url = f"socket://127.0.0.1:{self.port}"
         self._conn: socket.socket | None = None
+        self._go = threading.Event()
         self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
 
     def start(self) -> "TcpNmeaServer":
-        self._thread.start()
+        self._go.set()
         return self
 
     def _serve(self) -> None:
@@ -293,8 +303,10 @@ class TcpNmeaServer(_Streamer):
                 break
             except socket.timeout:
                 continue
-        if self._conn is not None:
-            self._run(self._send)
+        while self._conn is not None and not self._stop.is_set():
+            if self._go.wait(0.1):
+                self._run(self._send)
+                return
 
     def _send(self, data: bytes) -> bool:
         try:
@@ -311,7 +323,7 @@ class TcpNmeaServer(_Streamer):
                 s.close()
 
     def __enter__(self):
-        return self.start()
+        return self
 
     def __exit__(self, *exc):
         self.stop()
@@ -350,6 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     server = PtyNmeaServer(epochs, a.speedup) if a.pty else TcpNmeaServer(epochs, a.speedup, a.tcp)
     with server:
         print(server.device if a.pty else server.url, flush=True)
+        server.start()
         try:
             while not server.done.wait(0.5):
                 pass

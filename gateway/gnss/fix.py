@@ -68,6 +68,7 @@ class FixAssembler:
         self.max_hdop = max_hdop
         self.stats = stats if stats is not None else NmeaStats()
         self._date = date
+        self._date_tod: float | None = None  # time of day of the RMC that gave _date
         self._open: _Epoch | None = None
         self._undated: list[_Epoch] = []
 
@@ -112,7 +113,7 @@ class FixAssembler:
                 self._open = ep = _Epoch(s.time_of_day_s)
             ep.rmc = s
             if s.date is not None:
-                self._date = s.date
+                self._date, self._date_tod = s.date, s.time_of_day_s
         if ep.gga is not None and ep.rmc is not None and ep.vtg is not None:
             out += self._close()
         return out
@@ -142,6 +143,19 @@ class FixAssembler:
         self._undated.clear()
         return out
 
+    def _day_of(self, ep: _Epoch) -> dt.date:
+        """The epoch's own RMC date, else the last date seen, moved a day when the two
+        times of day are more than 12 h apart (the epoch is across midnight from it)."""
+        if ep.rmc is not None and ep.rmc.date is not None:
+            return ep.rmc.date
+        if self._date_tod is None:
+            return self._date
+        if ep.time_of_day_s > self._date_tod + 43200.0:
+            return self._date - dt.timedelta(days=1)
+        if ep.time_of_day_s < self._date_tod - 43200.0:
+            return self._date + dt.timedelta(days=1)
+        return self._date
+
     def _to_fix(self, ep: _Epoch) -> Fix | None:
         gga, rmc, vtg = ep.gga, ep.rmc, ep.vtg
         if rmc is not None and not rmc.valid:
@@ -160,7 +174,7 @@ class FixAssembler:
         if lat is None or lon is None:
             self.stats.count("no_position")
             return None
-        day = rmc.date if rmc is not None and rmc.date is not None else self._date
+        day = self._day_of(ep)
         midnight = dt.datetime(day.year, day.month, day.day, tzinfo=dt.timezone.utc).timestamp()
         speed = course = None
         if vtg is not None and vtg.mode != "N":
