@@ -1,0 +1,140 @@
+"""Tree start and end from the occupied-cell counts of a plane (seed II-C, Fig. 4).
+
+n[k] is the number of occupied cells in column k. The green window keeps the
+moving sum S[k] = n[k-W+1] + ... + n[k]; the blue window sums the last W
+differences S[i] - S[i-1], which telescopes to the slope S[k] - S[k-W].
+
+Rules (one causal definition, run offline on whole arrays and online by
+BoundaryTracker, with the same result):
+- a column with n >= min_cells is occupied; a run of occupied columns is an
+  object, and an empty column ends it;
+- inside a run, canopies that touch are split at a valley: where the slope
+  turns from negative to >= 0 while S is below valley_fraction of its maximum
+  since the piece began; the boundary is the window's centre, k - W//2;
+- a piece is a tree if the slope rose to slope_threshold between its first
+  column and the column that closed it, and it is at least min_length_m long
+  (posts and stray branches are not trees).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from gateway.canopy.params import CanopyParams
+
+
+def moving_sum(n: np.ndarray, window: int) -> np.ndarray:
+    """S[k] = sum of n over the last `window` columns (fewer at the start)."""
+    c = np.cumsum(np.asarray(n, np.int64))
+    s = c.copy()
+    s[window:] -= c[:-window]
+    return s
+
+
+def slope(s: np.ndarray, window: int) -> np.ndarray:
+    """S[k] - S[k-W] (S before the log is 0)."""
+    out = s.copy()
+    out[window:] -= s[:-window]
+    return out
+
+
+def _accept(start: int, end: int, max_slope: int, distance: np.ndarray, params: CanopyParams) -> bool:
+    return max_slope >= params.slope_threshold and distance[end] - distance[start] >= params.min_length_m
+
+
+def detect_segments(n: np.ndarray, distance_m: np.ndarray, params: CanopyParams) -> list[tuple[int, int]]:
+    """Trees as (first column, last column), inclusive, for a whole plane."""
+    n = np.asarray(n)
+    if len(n) == 0:
+        return []
+    w, half = params.window, params.window // 2
+    s = moving_sum(n, w)
+    sl = slope(s, w)
+    occ = n >= params.min_cells
+    edges = np.diff(np.concatenate(([0], occ.view(np.int8), [0])))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    turn = np.zeros(len(n), bool)
+    turn[1:] = (sl[:-1] < 0) & (sl[1:] >= 0)
+    out = []
+    for a, b in zip(starts, stops):
+        begin = int(a)
+        for k in np.flatnonzero(turn[a + 1:b + 1]) + a + 1:
+            c = int(k) - half
+            if c > begin and s[k] < params.valley_fraction * s[begin:k + 1].max():
+                if _accept(begin, c - 1, int(sl[begin:k].max()), distance_m, params):
+                    out.append((begin, c - 1))
+                begin = c
+        if _accept(begin, int(b), int(sl[begin:b + 1].max()), distance_m, params):
+            out.append((begin, int(b)))
+    return out
+
+
+class BoundaryTracker:
+    """The same rules, one column at a time, in fixed memory (rings of W + 2 columns)."""
+
+    def __init__(self, params: CanopyParams):
+        self.p = params
+        self.k = -1
+        size = params.window + 2
+        self._n = np.zeros(params.window, np.int64)      # last W counts, for the moving sum
+        self._s_hist = np.zeros(params.window + 1, np.int64)   # S[k-W..k]
+        self._ring_s = np.zeros(size, np.int64)
+        self._ring_sl = np.zeros(size, np.int64)
+        self._ring_d = np.zeros(size)
+        self._size = size
+        self._s = 0
+        self._prev_slope = 0
+        self.begin: int | None = None
+        self._begin_d = 0.0
+        self._runmax = 0
+        self._maxslope = 0
+
+    def push(self, n: int, distance_m: float) -> list[tuple[int, int]]:
+        """Add column k (= previous + 1); returns pieces that just closed and are trees."""
+        p, w = self.p, self.p.window
+        self.k += 1
+        k = self.k
+        self._s += int(n) - int(self._n[k % w])
+        self._n[k % w] = n
+        s = self._s
+        sl = s - int(self._s_hist[(k - w) % (w + 1)]) if k >= w else s
+        self._s_hist[k % (w + 1)] = s
+        i = k % self._size
+        self._ring_s[i], self._ring_sl[i], self._ring_d[i] = s, sl, distance_m
+        out: list[tuple[int, int]] = []
+        if n >= p.min_cells:
+            if self.begin is None:
+                self._open(k, distance_m, s, sl)
+            else:
+                c = k - w // 2
+                turned = self._prev_slope < 0 <= sl
+                self._runmax = max(self._runmax, s)
+                if turned and c > self.begin and s < p.valley_fraction * self._runmax:
+                    d_prev = self._ring_d[(c - 1) % self._size]
+                    self._close(c - 1, d_prev, out)
+                    span = [j % self._size for j in range(c, k + 1)]
+                    self.begin, self._begin_d = c, float(self._ring_d[c % self._size])
+                    self._runmax = int(self._ring_s[span].max())
+                    self._maxslope = int(self._ring_sl[span].max())
+                else:
+                    self._maxslope = max(self._maxslope, sl)
+        elif self.begin is not None:
+            self._close(k - 1, float(self._ring_d[(k - 1) % self._size]), out)
+            self.begin = None
+        self._prev_slope = sl
+        return out
+
+    def flush(self) -> list[tuple[int, int]]:
+        """End of the log: close the open piece."""
+        out: list[tuple[int, int]] = []
+        if self.begin is not None:
+            self._close(self.k, float(self._ring_d[self.k % self._size]), out)
+            self.begin = None
+        return out
+
+    def _open(self, k: int, d: float, s: int, sl: int) -> None:
+        self.begin, self._begin_d, self._runmax, self._maxslope = k, d, s, sl
+
+    def _close(self, end: int, end_d: float, out: list[tuple[int, int]]) -> None:
+        assert self.begin is not None
+        if self._maxslope >= self.p.slope_threshold and end_d - self._begin_d >= self.p.min_length_m:
+            out.append((self.begin, end))
