@@ -39,27 +39,37 @@ def along_track_m(lat, lon) -> np.ndarray:
 
 
 def smoothed_bearing_deg(lat, lon, baseline_m: float = DEFAULT_BASELINE_M) -> np.ndarray:
-    """Bearing at each fix from the track position baseline_m/2 behind to baseline_m/2 ahead.
+    """Bearing at each fix over a window of baseline_m of track centred on it.
 
-    The chord of a symmetric window is parallel to the tangent on a circular arc, so the
-    window steadies the heading without biasing it in curves. Near the ends the window
-    slides inwards to keep its length; a track shorter than the baseline uses its two ends.
-    A track that never moves has no heading (NaN).
+    The "previous" and "actual" positions of equations 1-4 are the centroids of the fixes
+    in the window's back and front halves, so GNSS noise averages out over the window.
+    On a circular arc the two centroids are symmetric about the centre, so their chord is
+    parallel to the tangent there: no lag in curves. Near the ends the window slides
+    inwards to keep its length. A track that never moves has no heading (NaN).
     """
     lat, lon = np.asarray(lat, float), np.asarray(lon, float)
     s = along_track_m(lat, lon)
-    if s.size < 2 or s[-1] <= 0.0:
+    n = s.size
+    if n < 2 or s[-1] <= 0.0:
         return np.full(s.shape, np.nan)
     length = s[-1]
     b = min(baseline_m, length)
     lo = np.clip(s - b / 2.0, 0.0, length - b)
-    hi = lo + b
-    # Standing still repeats distances; keep the first of equal ones so np.interp sees increasing x.
-    keep = np.concatenate([[True], np.diff(s) > 0.0])
-    sk, latk, lonk = s[keep], lat[keep], lon[keep]
-    lat_lo, lon_lo = np.interp(lo, sk, latk), np.interp(lo, sk, lonk)
-    lat_hi, lon_hi = np.interp(hi, sk, latk), np.interp(hi, sk, lonk)
-    return bearing_deg(lat_lo, lon_lo, lat_hi, lon_hi)
+    mid, hi = lo + b / 2.0, lo + b
+    a = np.searchsorted(s, lo, side="left")
+    c = np.searchsorted(s, mid, side="left")
+    z = np.searchsorted(s, hi, side="right")
+    # Each half holds at least one fix, even where fixes are sparser than the window.
+    c1 = np.clip(np.maximum(c, a + 1), 1, n - 1)
+    a = np.minimum(a, c1 - 1)
+    z = np.clip(np.maximum(z, c1 + 1), 2, n)
+    cum_lat = np.concatenate([[0.0], np.cumsum(lat)])
+    cum_lon = np.concatenate([[0.0], np.cumsum(lon)])
+    back = c1 - a
+    front = z - c1
+    lat1, lon1 = (cum_lat[c1] - cum_lat[a]) / back, (cum_lon[c1] - cum_lon[a]) / back
+    lat2, lon2 = (cum_lat[z] - cum_lat[c1]) / front, (cum_lon[z] - cum_lon[c1]) / front
+    return bearing_deg(lat1, lon1, lat2, lon2)
 
 
 def mean_angle_deg(a_deg, b_deg, w) -> np.ndarray:
