@@ -121,7 +121,8 @@ class SprayerPlant:
         """Advance by dt (s) under the given PLC outputs; returns the PLC's next inputs."""
         p = self.params
         rng = self.rng
-        t = self.t = self.t + dt
+        t0 = self.t                       # the commands apply from the start of this step
+        t = self.t = t0 + dt
         # motion: set speed with a correlated (Ornstein-Uhlenbeck) fluctuation
         if self._speed_kick:
             self._speed_err = self._speed_err * self._phi + self._speed_kick * rng.gauss(0.0, 1.0)
@@ -144,13 +145,13 @@ class SprayerPlant:
             if s == CLOSED:
                 if cmd:
                     state[i] = s = OPENING
-                    deadline[i] = t + gamma_draw(rng, p.valve_open_delay_s, p.valve_open_jitter_s)
+                    deadline[i] = t0 + gamma_draw(rng, p.valve_open_delay_s, p.valve_open_jitter_s)
                 elif pipe[i] == 0.0:
                     continue
             elif s == OPEN:
                 if not cmd:
                     state[i] = s = CLOSING
-                    deadline[i] = t + gamma_draw(rng, p.valve_close_delay_s, p.valve_close_jitter_s)
+                    deadline[i] = t0 + gamma_draw(rng, p.valve_close_delay_s, p.valve_close_jitter_s)
             elif s == OPENING:
                 if not cmd:
                     state[i] = s = CLOSED  # de-energized before the plunger moved
