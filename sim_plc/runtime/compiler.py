@@ -1,0 +1,786 @@
+"""Compile a checked ST model into Python source, exec'd once.
+
+Each FUNCTION_BLOCK / PROGRAM becomes a class with __slots__ (its instance
+state) and a body function `B_<NAME>(self)` that caches the variables it
+uses in locals and writes back the ones it assigns.  FUNCTIONs become plain
+functions.  REAL values are numpy float32 scalars (every operation rounds to
+float32 as MatIEC's C does), LREAL Python floats, integers are wrapped to
+their width when stored, TIME is integer milliseconds.  Every generated line
+remembers the ST statement it came from so that a run-time fault names
+file:line:col.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_plc.runtime import helpers
+from sim_plc.st import ast as A
+from sim_plc.st.check import Model
+from sim_plc.st.diagnostics import Diagnostic, StError
+from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem, EnumT, FbT, PouInfo, StructT, VarInfo
+
+GEN_FILENAME = "<soft-plc>"
+
+
+def wrap_value(v: int, t: Elem) -> int:
+    if t.category in ("INT", "BIT") and t.bits:
+        if t.signed:
+            h = 1 << (t.bits - 1)
+            return ((v + h) & ((1 << t.bits) - 1)) - h
+        return v & ((1 << t.bits) - 1)
+    return v
+
+
+def default_value(t):
+    """Python value of a type's IEC default (0, FALSE, T#0s, '')."""
+    if isinstance(t, Elem):
+        if t.category == "BOOL":
+            return False
+        if t.category == "REAL":
+            return np.float32(0.0) if t.bits == 32 else 0.0
+        if t.category == "STRING":
+            return ""
+        return 0
+    if isinstance(t, EnumT):
+        return 0
+    return None
+
+
+def coerce(value, t):
+    """Convert a Python value set from outside (API, Modbus) to the variable's representation."""
+    if isinstance(t, Elem):
+        c = t.category
+        if c == "BOOL":
+            return bool(value)
+        if c == "REAL":
+            return np.float32(value) if t.bits == 32 else float(value)
+        if c == "STRING":
+            return str(value)
+        if isinstance(value, (float, np.floating)) and not float(value).is_integer():
+            raise ValueError(f"{value!r} is not an integer ({t.name})")
+        v = int(value)
+        if c in ("INT", "BIT") and not t.lo <= v <= t.hi:
+            raise ValueError(f"{v} is out of range for {t.name} ({t.lo}..{t.hi})")
+        return v
+    if isinstance(t, EnumT):
+        if isinstance(value, str):
+            return t.index(value)
+        v = int(value)
+        if not 0 <= v < len(t.values):
+            raise ValueError(f"{v} is not a value of {t.name}")
+        return v
+    raise ValueError(f"cannot set a whole {getattr(t, 'name', '?')} value")
+
+
+@dataclass
+class Compiled:
+    source: str
+    namespace: dict
+    line_spans: list
+    model: Model
+
+
+class _Gen:
+    def __init__(self, model: Model):
+        self.model = model
+        self.lines: list[str] = []
+        self.spans: list[A.Span | None] = []
+        self.span: A.Span | None = None
+        self.consts: dict[tuple, str] = {}
+        self.tmp = 0
+        self.diags: list[Diagnostic] = []
+
+    # ------------------------------------------------------------ output
+    def emit(self, ind: int, text: str) -> None:
+        self.lines.append("    " * ind + text)
+        self.spans.append(self.span)
+
+    def new_tmp(self) -> str:
+        self.tmp += 1
+        return f"_t{self.tmp}"
+
+    def const_name(self, value, kind: str) -> str:
+        key = (kind, repr(value))
+        if key not in self.consts:
+            self.consts[key] = f"_K{len(self.consts)}"
+        return self.consts[key]
+
+    def fail(self, span: A.Span, msg: str):
+        self.diags.append(Diagnostic.at(span, msg))
+        return "None"
+
+    # ------------------------------------------------------------ constants
+    def const_value(self, e: A.Expr, t, scope: dict):
+        """Evaluate an initial value / constant expression to a Python value of type t."""
+        if isinstance(e, A.Literal):
+            v = e.value
+        elif isinstance(e, A.Unary) and e.op in ("-", "+", "NOT"):
+            inner = self.const_value(e.operand, t, scope)
+            if e.op == "-":
+                v = -inner
+            elif e.op == "NOT":
+                v = (not inner) if isinstance(inner, bool) else ~inner
+            else:
+                v = inner
+        elif isinstance(e, A.Name):
+            sym = e.sym
+            if isinstance(sym, EnumT):
+                return sym.index(e.name)
+            vi = scope.get(e.name.upper())
+            if vi is not None and vi.constant and vi.init is not None:
+                return self.const_value(vi.init, t, scope)
+            raise ValueError(f"{e.name} is not a constant")
+        elif isinstance(e, A.Binary) and e.op in ("+", "-", "*", "/"):
+            a, b = self.const_value(e.left, t, scope), self.const_value(e.right, t, scope)
+            if e.op == "/":
+                v = helpers.idiv(a, b) if isinstance(a, int) and isinstance(b, int) else a / b
+            else:
+                v = a + b if e.op == "+" else a - b if e.op == "-" else a * b
+        else:
+            raise ValueError("initial values must be constant expressions")
+        if isinstance(t, Elem):
+            if t.category == "REAL":
+                return np.float32(v) if t.bits == 32 else float(v)
+            if t.category in ("INT", "BIT"):
+                return wrap_value(int(v), t)
+            if t.category == "BOOL":
+                return bool(v)
+        return v
+
+    def value_code(self, v) -> str:
+        if isinstance(v, np.float32):
+            return self.const_name(float(v), "f32")
+        if isinstance(v, float):
+            return repr(v) if math.isfinite(v) else f"float('{v}')"
+        return repr(v)
+
+    def init_code(self, t, init, scope: dict) -> str:
+        """Python expression creating a fresh value of type t with its initial value."""
+        if isinstance(t, FbT):
+            return f"C_{t.pou.key}()"
+        if isinstance(t, StructT):
+            code = f"S_{t.name.upper()}()"
+            if isinstance(init, A.StructInit):
+                parts = []
+                for fname, fe in init.fields:
+                    f = t.fields[fname.upper()]
+                    parts.append(f"{f.name.upper()}={self.init_code(f.type, fe, scope)}")
+                code = f"_setf(S_{t.name.upper()}(), {', '.join(parts)})"
+            return code
+        if isinstance(t, ArrayT):
+            vals: list[str] = []
+            if isinstance(init, A.ArrayInit):
+                for count, item in init.items:
+                    vals.extend([self.init_code(t.elem, item, scope)] * (count or 1))
+            factory = self.init_code(t.elem, None, scope)
+            dims = [hi - lo + 1 for lo, hi in t.dims]
+            return f"_mkarr({dims!r}, [{', '.join(vals)}], lambda: {factory})"
+        if init is None:
+            return self.value_code(default_value(t))
+        try:
+            return self.value_code(self.const_value(init, t, scope))
+        except (ValueError, ZeroDivisionError, helpers.StRuntimeError) as exc:
+            return self.fail(init.span, str(exc))
+
+    # ------------------------------------------------------------ classes
+    def gen_struct(self, t: StructT) -> None:
+        keys = [f.name.upper() for f in t.fields.values()]
+        self.emit(0, f"class S_{t.name.upper()}:")
+        self.emit(1, f"__slots__ = {tuple(keys)!r}")
+        self.emit(1, f"_fields = {tuple(keys)!r}")
+        self.emit(1, "def __init__(self):")
+        for f in t.fields.values():
+            self.emit(2, f"self.{f.name.upper()} = {self.init_code(f.type, f.init, {})}")
+        if not keys:
+            self.emit(2, "pass")
+        self.emit(0, "")
+
+    def gen_class(self, info: PouInfo) -> None:
+        keys = [v.key for v in info.vars.values() if v.section not in ("VAR_EXTERNAL", "VAR_TEMP")]
+        self.emit(0, f"class C_{info.key}:")
+        self.emit(1, f"__slots__ = {tuple(keys)!r}")
+        self.emit(1, "def __init__(self):")
+        for v in info.vars.values():
+            if v.section in ("VAR_EXTERNAL", "VAR_TEMP"):
+                continue
+            if v.section == "VAR_IN_OUT":
+                self.emit(2, f"self.{v.key} = {self.value_code(default_value(v.type))}")
+                continue
+            self.span = v.decl.span if v.decl else None
+            self.emit(2, f"self.{v.key} = {self.init_code(v.type, v.init, info.vars)}")
+        if not keys:
+            self.emit(2, "pass")
+        self.emit(0, "")
+
+    def gen_globals(self) -> None:
+        keys = list(self.model.globals)
+        self.emit(0, "class C__GLOBALS:")
+        self.emit(1, f"__slots__ = {tuple(keys)!r}")
+        self.emit(1, "def __init__(self):")
+        for v in self.model.globals.values():
+            self.emit(2, f"self.{v.key} = {self.init_code(v.type, v.init, self.model.globals)}")
+        self.emit(2, "pass")
+        self.emit(0, "")
+
+    # ------------------------------------------------------------ bodies
+    def gen_body(self, info: PouInfo) -> None:
+        self.info = info
+        self.is_function = info.kind == "FUNCTION"
+        self.safe: dict[str, tuple[int, int]] = {}
+        used, assigned = set(), set()
+        _collect_names(info.pou.body, used, assigned)
+        own = {k: v for k, v in info.vars.items() if v.section != "VAR_EXTERNAL"}
+        self.inline = {}
+        for k, v in own.items():
+            if v.constant and v.init is not None and isinstance(v.type, Elem):
+                try:
+                    self.inline[k] = self.value_code(self.const_value(v.init, v.type, info.vars))
+                except (ValueError, ZeroDivisionError, helpers.StRuntimeError):
+                    pass
+        self.span = info.pou.span
+        if self.is_function:
+            inputs = info.params("VAR_INPUT")
+            args = ", ".join(f"v_{v.key}={self.value_code(default_value(v.type)) if isinstance(v.type, Elem) else 'None'}"
+                             for v in inputs)
+            self.emit(0, f"def F_{info.key}({args}):")
+            for v in own.values():
+                if v.section in ("VAR", "VAR_TEMP", "RETURN") and v.key not in self.inline:
+                    self.emit(1, f"v_{v.key} = {self.init_code(v.type, v.init, info.vars)}")
+            self.block(info.pou.body, 1)
+            self.emit(1, f"return v_{info.key}")
+            self.emit(0, "")
+            return
+        self.emit(0, f"def B_{info.key}(self):")
+        loads, stores = [], []
+        for k in sorted(used | assigned):
+            v = own.get(k)
+            if v is None or k in self.inline:
+                continue
+            if v.section == "VAR_TEMP":
+                loads.append(f"v_{k} = {self.init_code(v.type, v.init, info.vars)}")
+                continue
+            loads.append(f"v_{k} = self.{k}")
+            if k in assigned and isinstance(v.type, (Elem, EnumT)):
+                stores.append(f"self.{k} = v_{k}")
+        for line in loads:
+            self.emit(1, line)
+        if stores:
+            self.emit(1, "try:")
+            n = len(self.lines)
+            self.block(info.pou.body, 2)
+            if len(self.lines) == n:
+                self.emit(2, "pass")
+            self.span = info.pou.span
+            self.emit(1, "finally:")
+            for line in stores:
+                self.emit(2, line)
+        else:
+            n = len(self.lines)
+            self.block(info.pou.body, 1)
+            if len(self.lines) == n:
+                self.emit(1, "pass")
+        self.emit(0, "")
+
+    def block(self, stmts: list[A.Stmt], ind: int) -> None:
+        n = len(self.lines)
+        for s in stmts:
+            self.stmt(s, ind)
+        if len(self.lines) == n:
+            self.emit(ind, "pass")
+
+    def stmt(self, s: A.Stmt, ind: int) -> None:
+        self.span = s.span
+        if isinstance(s, A.Assign):
+            t = s.target.rtype
+            if isinstance(t, (ArrayT, StructT)):
+                self.emit(ind, f"_copyinto({self.ex(s.target)}, {self.ex(s.value)})")
+                return
+            self.emit(ind, f"{self.ex(s.target)} = {self.store(s.value, t)}")
+        elif isinstance(s, A.CallStmt):
+            self.call_stmt(s.call, ind)
+        elif isinstance(s, A.If):
+            for i, (cond, body) in enumerate(s.branches):
+                self.span = cond.span if i else s.span
+                self.emit(ind, f"{'if' if i == 0 else 'elif'} {self.ex(cond)}:")
+                self.block(body, ind + 1)
+            if s.else_body:
+                self.emit(ind, "else:")
+                self.block(s.else_body, ind + 1)
+        elif isinstance(s, A.Case):
+            sel = self.new_tmp()
+            self.emit(ind, f"{sel} = {self.ex(s.subject)}")
+            first = True
+            for cl in s.clauses:
+                conds = []
+                for lab in cl.labels:
+                    if isinstance(lab, A.CaseRange):
+                        conds.append(f"{self.ex(lab.low)} <= {sel} <= {self.ex(lab.high)}")
+                    else:
+                        conds.append(f"{sel} == {self.ex(lab)}")
+                self.span = cl.span
+                self.emit(ind, f"{'if' if first else 'elif'} {' or '.join(conds) or 'False'}:")
+                first = False
+                self.block(cl.body, ind + 1)
+            if s.else_body:
+                if first:
+                    self.block(s.else_body, ind)
+                else:
+                    self.emit(ind, "else:")
+                    self.block(s.else_body, ind + 1)
+        elif isinstance(s, A.For):
+            self.for_stmt(s, ind)
+        elif isinstance(s, A.While):
+            self.emit(ind, f"while {self.ex(s.cond)}:")
+            self.block(s.body, ind + 1)
+        elif isinstance(s, A.Repeat):
+            self.emit(ind, "while True:")
+            self.block(s.body, ind + 1)
+            self.span = s.cond.span
+            self.emit(ind + 1, f"if {self.ex(s.cond)}:")
+            self.emit(ind + 2, "break")
+        elif isinstance(s, A.Exit):
+            self.emit(ind, "break")
+        elif isinstance(s, A.Return):
+            self.emit(ind, f"return v_{self.info.key}" if self.is_function else "return")
+
+    def for_stmt(self, s: A.For, ind: int) -> None:
+        key = s.var.upper()
+        var = self.name_code(key, s.span)
+        vt = self.info.vars[key].type
+        used, assigned = set(), set()
+        _collect_names(s.body, used, assigned)
+        step = self.const_int(s.step) if s.step is not None else 1
+        start_c, end_c = self.const_int(s.start), self.const_int(s.end)
+        invariant = (key not in assigned and step not in (None, 0) and
+                     _invariant(s.end, assigned) and _invariant(s.start, assigned))
+        if invariant:
+            lo_t, hi_t = self.new_tmp(), self.new_tmp()
+            self.emit(ind, f"{lo_t} = {self.ex(s.start)}")
+            self.emit(ind, f"{hi_t} = {self.ex(s.end)}")
+            if start_c is not None and end_c is not None:
+                self.safe[key] = (start_c, end_c) if step > 0 else (end_c, start_c)
+            stop = f"{hi_t} + 1" if step > 0 else f"{hi_t} - 1"
+            self.emit(ind, f"for {var} in range({lo_t}, {stop}, {step}):")
+            self.block(s.body, ind + 1)
+            self.safe.pop(key, None)
+            # as C's for loop: the variable ends one step past the bound, or at the start if it never ran
+            ran = f"{lo_t} <= {hi_t}" if step > 0 else f"{lo_t} >= {hi_t}"
+            self.span = s.span
+            self.emit(ind, "else:")
+            self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {step}', vt)} if {ran} else {lo_t}")
+            return
+        stp = self.store(s.step, vt) if s.step is not None else "1"
+        st = self.new_tmp()
+        self.emit(ind, f"{var} = {self.store(s.start, vt)}")
+        self.emit(ind, f"{st} = {stp}")
+        self.emit(ind, f"while ({var} <= {self.ex(s.end)}) if {st} > 0 else ({var} >= {self.ex(s.end)}):")
+        self.block(s.body, ind + 1)
+        self.span = s.span
+        self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {st}', vt)}")
+
+    def const_int(self, e):
+        if e is None:
+            return None
+        try:
+            v = self.const_value(e, ELEMENTARY["LINT"], self.info.vars)
+            return v if isinstance(v, int) else None
+        except (ValueError, TypeError, ZeroDivisionError, helpers.StRuntimeError):
+            return None
+
+    def call_stmt(self, c: A.Call, ind: int) -> None:
+        callee: Callee = c.sym
+        if callee is None:
+            return
+        if callee.kind != "fb":
+            self.emit(ind, self.ex(c))
+            return
+        inst = self.name_code(callee.instance.key, c.span, callee.instance)
+        pou = callee.pou
+        post = []
+        for a in c.args:
+            p = pou.vars[a.name.upper()]
+            if p.section == "VAR_OUTPUT":
+                post.append(f"{self.ex(a.value)} = {inst}.{p.key}")
+            elif p.section == "VAR_IN_OUT":
+                self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
+                if isinstance(p.type, (Elem, EnumT)):
+                    post.insert(0, f"{self.ex(a.value)} = {inst}.{p.key}")
+            else:
+                self.emit(ind, f"{inst}.{p.key} = {self.store(a.value, p.type)}")
+        self.emit(ind, f"B_{pou.key}({inst})")
+        for line in post:
+            self.emit(ind, line)
+
+    # ------------------------------------------------------------ expressions
+    def wrap(self, code: str, t) -> str:
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and t is not ANY_INT:
+            m = (1 << t.bits) - 1
+            if t.signed:
+                h = 1 << (t.bits - 1)
+                return f"((({code}) + {h}) & {m}) - {h}"
+            return f"(({code}) & {m})"
+        return code
+
+    def store(self, e: A.Expr, t) -> str:
+        code = self.ex(e)
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and _may_overflow(e):
+            return self.wrap(code, t)
+        if isinstance(t, Elem) and t.category == "REAL" and t.bits == 64 and e.rtype is not t:
+            return f"float({code})"
+        return code
+
+    def name_code(self, key: str, span: A.Span, sym: VarInfo | None = None) -> str:
+        if key in self.inline:
+            return self.inline[key]
+        v = self.info.vars.get(key)
+        if v is not None and v.section != "VAR_EXTERNAL":
+            return f"v_{key}"
+        if key in self.model.globals:
+            return f"G.{key}"
+        if key == "__CURRENT_TIME":
+            return "NOW"
+        return self.fail(span, f"cannot compile reference to {key}")
+
+    def literal(self, e: A.Literal) -> str:
+        t = e.rtype
+        v = e.value
+        if isinstance(t, Elem):
+            if t.category == "REAL":
+                return self.const_name(float(v), "f32") if t.bits == 32 else repr(float(v))
+            if t.category == "BOOL":
+                return "True" if v else "False"
+        if e.kind == "real":
+            return repr(float(v))
+        return repr(v)
+
+    def ex(self, e: A.Expr) -> str:
+        if isinstance(e, A.Literal):
+            return self.literal(e)
+        if isinstance(e, A.Name):
+            if isinstance(e.sym, EnumT):
+                return str(e.sym.index(e.name))
+            return self.name_code(e.name.upper(), e.span)
+        if isinstance(e, A.Member):
+            return f"{self.ex(e.obj)}.{e.member.upper()}"
+        if isinstance(e, A.Index):
+            t: ArrayT = e.obj.rtype
+            code = self.ex(e.obj)
+            for i, (lo, hi) in zip(e.indices, t.dims):
+                code += f"[{self.index_code(i, lo, hi)}]"
+            return code
+        if isinstance(e, A.Unary):
+            o = self.ex(e.operand)
+            t = e.rtype
+            if e.op == "NOT":
+                if t is ELEMENTARY["BOOL"]:
+                    return f"(not {o})"
+                return f"({o} ^ {(1 << t.bits) - 1})"
+            if e.op == "-":
+                if isinstance(t, Elem) and t.category in ("INT", "BIT") and not t.signed and t is not ANY_INT:
+                    return self.wrap(f"-{o}", t)
+                return f"(-{o})"
+            return o
+        if isinstance(e, A.Binary):
+            return self.binary(e)
+        if isinstance(e, A.Call):
+            return self.call_expr(e)
+        return self.fail(e.span, "cannot compile expression")
+
+    def index_code(self, i: A.Expr, lo: int, hi: int) -> str:
+        c = self.const_int(i)
+        if c is not None:
+            return str(c - lo)
+        code = self.ex(i)
+        if isinstance(i, A.Name) and i.name.upper() in self.safe:
+            slo, shi = self.safe[i.name.upper()]
+            if lo <= slo and shi <= hi:
+                return code if lo == 0 else f"{code} - {lo}"
+        if isinstance(i, A.Name):
+            off = f"{code} - {lo}" if lo else code
+            return f"{off} if {lo} <= {code} <= {hi} else oob({code}, {lo}, {hi})"
+        return f"chk({code}, {lo}, {hi})"
+
+    def binary(self, e: A.Binary) -> str:
+        op = e.op
+        lt = e.left.rtype
+        a, b = self.ex(e.left), self.ex(e.right)
+        cat = lt.category if isinstance(lt, Elem) else None
+        if op in ("=", "<>", "<", "<=", ">", ">="):
+            pyop = {"=": "==", "<>": "!="}.get(op, op)
+            return f"({a} {pyop} {b})"
+        if op in ("AND", "&", "OR", "XOR"):
+            if lt is ELEMENTARY["BOOL"]:
+                return f"({a} {'or' if op == 'OR' else 'and' if op in ('AND', '&') else '!='} {b})"
+            return f"({a} {'|' if op == 'OR' else '&' if op in ('AND', '&') else '^'} {b})"
+        if op == "**":
+            if isinstance(e.rtype, Elem) and e.rtype.bits == 32:
+                return f"f32(fpow({a}, {b}))"
+            return f"fpow({a}, {b})"
+        if op == "MOD":
+            return f"imod({a}, {b})"
+        if cat == "TIME" and op in ("*", "/") and isinstance(e.right.rtype, Elem):
+            if e.right.rtype.category == "REAL":
+                return f"int(round({a} {op} float({b})))"
+            return f"({a} * {b})" if op == "*" else f"idiv({a}, {b})"
+        if op == "/":
+            if cat in ("INT", "BIT", "TIME"):
+                if isinstance(lt, Elem) and lt.bits <= 32:
+                    return f"int({a} / {b})"
+                return f"idiv({a}, {b})"
+            if isinstance(lt, Elem) and lt.bits == 64 or lt is ANY_REAL:
+                return f"fdiv({a}, {b})"
+            return f"({a} / {b})"
+        return f"({a} {op} {b})"
+
+    def call_expr(self, e: A.Call) -> str:
+        callee: Callee = e.sym
+        if callee.kind == "function":
+            pou = callee.pou
+            args = []
+            for a in e.args:
+                p = pou.vars[a.name.upper()]
+                args.append(f"v_{p.key}={self.store(a.value, p.type)}")
+            return f"F_{pou.key}({', '.join(args)})"
+        key = callee.name
+        vals = [a.value for a in e.args]
+        codes = [self.ex(v) for v in vals]
+        t = e.rtype
+        at = vals[0].rtype if vals else None
+        is32 = isinstance(t, Elem) and t.category == "REAL" and t.bits == 32
+        if key == "ABS":
+            return f"abs({codes[0]})"
+        if key == "SQRT":
+            return f"f32(fsqrt(float({codes[0]})))" if is32 else f"fsqrt({codes[0]})"
+        if key in ("LN", "LOG", "EXP", "SIN", "COS", "TAN", "ASIN", "ACOS", "ATAN"):
+            fn = {"LN": "math.log", "LOG": "math.log10"}.get(key, f"math.{key.lower()}")
+            return f"f32(fun1({fn}, float({codes[0]})))" if is32 else f"fun1({fn}, {codes[0]})"
+        if key == "EXPT":
+            return f"f32(fpow(float({codes[0]}), float({codes[1]})))" if is32 else f"fpow({codes[0]}, {codes[1]})"
+        if key in ("MIN", "MAX"):
+            return f"{key.lower()}({', '.join(codes)})"
+        if key == "LIMIT":
+            return f"min(max({codes[1]}, {codes[0]}), {codes[2]})"
+        if key == "SEL":
+            return f"({codes[2]} if {codes[0]} else {codes[1]})"
+        if key == "MUX":
+            return f"mux({', '.join(codes)})"
+        if key == "TRUNC":
+            return f"trunc({codes[0]})"
+        if key == "MOVE":
+            return codes[0]
+        if key in ("SHL", "SHR", "ROL", "ROR"):
+            bits = at.bits
+            if key == "SHL":
+                return self.wrap(f"{codes[0]} << {codes[1]}", at)
+            if key == "SHR":
+                return f"({codes[0]} >> {codes[1]})"
+            return f"{key.lower()}({codes[0]}, {codes[1]}, {bits})"
+        if key == "LEN":
+            return f"len({codes[0]})"
+        if key == "CONCAT":
+            return f"({' + '.join(codes)})"
+        src, dst = key.split("_TO_", 1)
+        return self.convert(codes[0], ELEMENTARY[src], ELEMENTARY[dst])
+
+    def convert(self, c: str, s: Elem, d: Elem) -> str:
+        sc, dc = s.category, d.category
+        if dc == "BOOL":
+            return f"({c} != 0)" if sc not in ("BOOL", "STRING") else (c if sc == "BOOL" else f"(str_to_int({c}) != 0)")
+        if dc in ("INT", "BIT"):
+            if sc == "REAL":
+                return self.wrap(f"real_to_int({c})", d)
+            if sc == "TIME":
+                return self.wrap(f"time_to_int({c})", d)
+            if sc == "BOOL":
+                return f"int({c})"
+            if sc == "STRING":
+                return self.wrap(f"str_to_int({c})", d)
+            if s.bits <= d.bits and s.signed == d.signed or (not s.signed and s.bits < d.bits):
+                return c
+            return self.wrap(c, d)
+        if dc == "REAL":
+            if sc == "TIME":
+                inner = f"({c} / 1000.0)"
+            elif sc == "STRING":
+                inner = f"str_to_float({c})"
+            else:
+                inner = f"float({c})"
+            if d.bits == 32:
+                return c if s is d else f"f32({inner})"
+            return inner
+        if dc == "TIME":
+            if sc == "REAL":
+                return f"int(round(float({c}) * 1000.0))"
+            if sc == "TIME":
+                return c
+            return f"(int({c}) * 1000)"
+        if dc == "STRING":
+            if sc == "BOOL":
+                return f"('TRUE' if {c} else 'FALSE')"
+            if sc == "REAL":
+                return f"repr(float({c}))"
+            if sc == "TIME":
+                return f"('T#' + str({c}) + 'ms')"
+            return f"str({c})"
+        return c
+
+
+def _may_overflow(e: A.Expr) -> bool:
+    if isinstance(e, A.Binary):
+        return e.op in ("+", "-", "*", "/", "**")
+    if isinstance(e, A.Unary):
+        return e.op == "-"
+    if isinstance(e, A.Call):
+        return isinstance(e.sym, Callee) and e.sym.name in ("ABS", "TRUNC", "MIN", "MAX", "LIMIT", "SEL", "MUX")
+    return False
+
+
+def _invariant(e: A.Expr, assigned: set[str]) -> bool:
+    """True when e only reads literals and local variables the loop body never assigns."""
+    if isinstance(e, A.Literal):
+        return True
+    if isinstance(e, A.Name):
+        return e.name.upper() not in assigned and not (isinstance(e.sym, VarInfo) and e.sym.section == "VAR_GLOBAL")
+    if isinstance(e, A.Unary):
+        return _invariant(e.operand, assigned)
+    if isinstance(e, A.Binary):
+        return _invariant(e.left, assigned) and _invariant(e.right, assigned)
+    return False
+
+
+def _collect_names(stmts, used: set, assigned: set) -> None:
+    """Upper-case names read (used) and written (assigned) by statements, including call outputs."""
+    def expr(e, write=False):
+        if e is None:
+            return
+        if isinstance(e, A.Name):
+            used.add(e.name.upper())
+            if write:
+                assigned.add(e.name.upper())
+        elif isinstance(e, A.Member):
+            expr(e.obj)
+        elif isinstance(e, A.Index):
+            expr(e.obj)
+            for i in e.indices:
+                expr(i)
+        elif isinstance(e, A.Unary):
+            expr(e.operand)
+        elif isinstance(e, A.Binary):
+            expr(e.left)
+            expr(e.right)
+        elif isinstance(e, A.Call):
+            used.add(e.name.upper())
+            callee = e.sym
+            for a in e.args:
+                write_arg = a.output
+                if isinstance(callee, Callee) and callee.pou is not None and a.name:
+                    p = callee.pou.vars.get(a.name.upper())
+                    write_arg = write_arg or (p is not None and p.section == "VAR_IN_OUT")
+                expr(a.value, write_arg)
+
+    for s in stmts:
+        if isinstance(s, A.Assign):
+            expr(s.target, True)
+            expr(s.value)
+        elif isinstance(s, A.CallStmt):
+            expr(s.call)
+        elif isinstance(s, A.If):
+            for c, b in s.branches:
+                expr(c)
+                _collect_names(b, used, assigned)
+            _collect_names(s.else_body or [], used, assigned)
+        elif isinstance(s, A.Case):
+            expr(s.subject)
+            for cl in s.clauses:
+                for lab in cl.labels:
+                    if isinstance(lab, A.CaseRange):
+                        expr(lab.low)
+                        expr(lab.high)
+                    else:
+                        expr(lab)
+                _collect_names(cl.body, used, assigned)
+            _collect_names(s.else_body or [], used, assigned)
+        elif isinstance(s, A.For):
+            used.add(s.var.upper())
+            assigned.add(s.var.upper())
+            expr(s.start)
+            expr(s.end)
+            expr(s.step)
+            _collect_names(s.body, used, assigned)
+        elif isinstance(s, A.While):
+            expr(s.cond)
+            _collect_names(s.body, used, assigned)
+        elif isinstance(s, A.Repeat):
+            expr(s.cond)
+            _collect_names(s.body, used, assigned)
+
+
+def _mkarr(dims, vals, factory):
+    """Nested lists of shape dims, filled row-major with vals then factory()."""
+    flat = list(vals)
+    total = 1
+    for d in dims:
+        total *= d
+    flat.extend(factory() for _ in range(total - len(flat)))
+
+    def build(level, offset):
+        n = dims[level]
+        if level == len(dims) - 1:
+            return flat[offset:offset + n]
+        stride = 1
+        for d in dims[level + 1:]:
+            stride *= d
+        return [build(level + 1, offset + k * stride) for k in range(n)]
+
+    return build(0, 0)
+
+
+def _setf(obj, **fields):
+    for k, v in fields.items():
+        setattr(obj, k, v)
+    return obj
+
+
+def _copyinto(dst, src):
+    """ST assignment of an ARRAY or STRUCT copies the value into the target."""
+    import copy
+    if isinstance(dst, list):
+        dst[:] = copy.deepcopy(src)
+    else:
+        for k in dst.__slots__:
+            setattr(dst, k, copy.deepcopy(getattr(src, k)))
+
+
+def compile_model(model: Model) -> Compiled:
+    g = _Gen(model)
+    user_types = [t for t in model.types.values() if isinstance(t, StructT)]
+    for t in user_types:
+        g.gen_struct(t)
+    # classes are independent of order (constructors look names up when called)
+    for info in model.pous.values():
+        if info.kind != "FUNCTION":
+            g.gen_class(info)
+    g.gen_globals()
+    for info in model.pous.values():
+        g.gen_body(info)
+    if g.diags:
+        raise StError(g.diags)
+    header = []
+    for (kind, rep), name in g.consts.items():
+        header.append(f"{name} = f32({rep})" if kind == "f32" else f"{name} = {rep}")
+    source = "\n".join(header + g.lines) + "\n"
+    spans = [None] * len(header) + g.spans
+    ns = {
+        "__name__": "soft_plc_generated", "f32": np.float32, "math": math, "NOW": 0,
+        "_mkarr": _mkarr, "_setf": _setf, "_copyinto": _copyinto,
+    }
+    for name in ("idiv", "imod", "fdiv", "fpow", "fsqrt", "fun1", "real_to_int", "trunc", "time_to_int",
+                 "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float"):
+        ns[name] = getattr(helpers, name)
+    code = compile(source, GEN_FILENAME, "exec")
+    exec(code, ns)
+    ns["G"] = ns["C__GLOBALS"]()
+    return Compiled(source, ns, [None] + spans, model)

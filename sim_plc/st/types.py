@@ -1,0 +1,168 @@
+"""Resolved ST types and the symbol records the semantic pass produces.
+
+Elementary types follow MatIEC's C mapping (iec_types.h): SINT..LINT are
+int8..int64, USINT..ULINT and BYTE..LWORD unsigned, REAL float32, LREAL
+float64, TIME a duration (kept in integer milliseconds here).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from sim_plc.st import ast as A
+
+
+@dataclass(frozen=True)
+class Elem:
+    name: str
+    category: str        # 'BOOL' | 'INT' | 'BIT' | 'REAL' | 'TIME' | 'STRING'
+    bits: int = 0
+    signed: bool = False
+
+    @property
+    def lo(self) -> int:
+        return -(1 << (self.bits - 1)) if self.signed else 0
+
+    @property
+    def hi(self) -> int:
+        return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
+
+
+def _mk(*rows):
+    return {r[0]: Elem(*r) for r in rows}
+
+
+ELEMENTARY: dict[str, Elem] = _mk(
+    ("BOOL", "BOOL", 1), ("SINT", "INT", 8, True), ("INT", "INT", 16, True), ("DINT", "INT", 32, True),
+    ("LINT", "INT", 64, True), ("USINT", "INT", 8), ("UINT", "INT", 16), ("UDINT", "INT", 32),
+    ("ULINT", "INT", 64), ("BYTE", "BIT", 8), ("WORD", "BIT", 16), ("DWORD", "BIT", 32),
+    ("LWORD", "BIT", 64), ("REAL", "REAL", 32), ("LREAL", "REAL", 64), ("TIME", "TIME", 64, True),
+    ("STRING", "STRING"),
+)
+# literal pseudo-types: an untyped literal fits any type of its family
+ANY_INT = Elem("ANY_INT", "INT", 64, True)
+ANY_REAL = Elem("ANY_REAL", "REAL", 64)
+UNSUPPORTED_ELEMENTARY = {"DATE", "TIME_OF_DAY", "TOD", "DATE_AND_TIME", "DT", "WSTRING", "LTIME", "CHAR", "WCHAR"}
+
+
+@dataclass
+class ArrayT:
+    dims: list[tuple[int, int]]
+    elem: object
+    name: str = "ARRAY"
+
+    @property
+    def size(self) -> int:
+        n = 1
+        for lo, hi in self.dims:
+            n *= hi - lo + 1
+        return n
+
+
+@dataclass
+class FieldInfo:
+    name: str
+    type: object
+    init: A.Expr | None
+
+
+@dataclass
+class StructT:
+    name: str
+    fields: dict[str, FieldInfo] = field(default_factory=dict)   # key: upper-case name
+
+
+@dataclass
+class EnumT:
+    name: str
+    values: list[str] = field(default_factory=list)
+
+    def index(self, value: str) -> int:
+        return [v.upper() for v in self.values].index(value.upper())
+
+
+@dataclass
+class FbT:
+    name: str
+    pou: "PouInfo" = None
+
+
+@dataclass(frozen=True)
+class Address:
+    text: str            # '%IX0.3'
+    area: str            # 'I' | 'Q' | 'M'
+    size: str            # 'X' | 'B' | 'W' | 'D' | 'L'
+    index: int           # byte for X (with bit), else the word/dword/lword number
+    bit: int | None = None
+
+    @property
+    def direction(self) -> str:
+        return {"I": "input", "Q": "output", "M": "memory"}[self.area]
+
+
+_ADDR = re.compile(r"^%([IQM])([XBWDL]?)(\d+)(?:\.(\d+))?$")
+ADDRESS_BITS = {"X": 1, "B": 8, "W": 16, "D": 32, "L": 64}
+
+
+def parse_address(text: str) -> Address | str:
+    """An Address, or a message saying why the text is not a valid located address."""
+    m = _ADDR.match(text.upper())
+    if not m:
+        return f"bad located-variable address {text}: expected e.g. %IX0.3, %QW2, %MD12"
+    area, size, idx, bit = m.group(1), m.group(2) or "X", int(m.group(3)), m.group(4)
+    if size == "X":
+        if bit is None:
+            return f"bad address {text}: a bit address needs byte.bit, e.g. %IX0.3"
+        if int(bit) > 7:
+            return f"bad address {text}: bit number must be 0..7"
+        return Address(text.upper(), area, "X", idx, int(bit))
+    if bit is not None:
+        return f"bad address {text}: only %IX/%QX/%MX take a .bit"
+    return Address(text.upper(), area, size, idx)
+
+
+def type_bits(t) -> int | None:
+    return t.bits if isinstance(t, Elem) and t.category != "STRING" else None
+
+
+@dataclass
+class VarInfo:
+    name: str                 # as declared
+    key: str                  # upper-case, IEC names are case-insensitive
+    type: object
+    section: str              # VAR, VAR_INPUT, VAR_OUTPUT, VAR_IN_OUT, VAR_TEMP, VAR_GLOBAL, VAR_EXTERNAL, RETURN
+    constant: bool = False
+    retain: bool = False
+    address: Address | None = None
+    decl: A.VarDecl | None = None
+    init: A.Expr | None = None
+    comment: str | None = None
+
+
+@dataclass
+class PouInfo:
+    name: str
+    key: str
+    kind: str                 # PROGRAM, FUNCTION_BLOCK, FUNCTION
+    pou: A.Pou | None
+    vars: dict[str, VarInfo] = field(default_factory=dict)
+    return_type: object = None
+    builtin: bool = False     # a standard FB from the soft PLC's library
+
+    def params(self, *sections: str) -> list[VarInfo]:
+        return [v for v in self.vars.values() if v.section in sections]
+
+
+@dataclass
+class Callee:
+    kind: str                 # 'std' (standard function), 'function', 'fb'
+    name: str
+    pou: PouInfo | None = None
+    instance: VarInfo | None = None
+
+
+def type_name(t) -> str:
+    if isinstance(t, ArrayT):
+        dims = ", ".join(f"{lo}..{hi}" for lo, hi in t.dims)
+        return f"ARRAY[{dims}] OF {type_name(t.elem)}"
+    return getattr(t, "name", "?")
