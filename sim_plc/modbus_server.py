@@ -1,0 +1,226 @@
+"""Modbus TCP server over a SoftPLC with OpenPLC's address map.
+
+| IEC  | table             | address                        |
+| %IX  | discrete inputs   | byte*8 + bit                   |
+| %QX  | coils             | byte*8 + bit                   |
+| %IW  | input registers   | n                              |
+| %QW  | holding registers | n                              |
+| %MW  | holding registers | 1024 + n                       |
+| %MD  | holding registers | 2048 + 2n, high word first     |
+| %ML  | holding registers | 4096 + 4n, high word first     |
+
+As OpenPLC: the unit id is ignored; only function codes 1-6, 15 and 16 are
+answered (others: exception 1); an address beyond the map: exception 2; a
+slot inside the map with no variable reads 0 and ignores writes.  While the
+soft PLC is faulted (STOP after a run-time error) every request answers
+exception 4, server device failure, so a client cannot mistake a stopped
+PLC for a running one.
+"""
+from __future__ import annotations
+
+import asyncio
+import struct
+import threading
+
+from pymodbus.constants import ExcCodes
+from pymodbus.datastore import ModbusServerContext
+from pymodbus.pdu import ExceptionResponse
+from pymodbus.server import ModbusTcpServer
+
+from sim_plc.runtime import SoftPLC
+
+ALLOWED_FUNCTION_CODES = {1, 2, 3, 4, 5, 6, 15, 16}
+BITS_SIZE = 1024 * 8            # %IX0.0 .. %IX1023.7
+HOLDING_SIZE = 4096 + 1024 * 4  # up to the last %ML register
+INPUT_REG_SIZE = 1024
+
+
+def _raw_of(value, iec_type: str, registers: int) -> int:
+    """Unsigned bit pattern of a value (REAL/LREAL as IEEE 754, integers two's complement)."""
+    if iec_type == "REAL":
+        return struct.unpack(">I", struct.pack(">f", float(value)))[0]
+    if iec_type == "LREAL":
+        return struct.unpack(">Q", struct.pack(">d", float(value)))[0]
+    return int(value) & ((1 << (16 * registers)) - 1)
+
+
+def _value_of(raw: int, iec_type: str, registers: int):
+    bits = 16 * registers
+    if iec_type == "REAL":
+        return struct.unpack(">f", struct.pack(">I", raw))[0]
+    if iec_type == "LREAL":
+        return struct.unpack(">d", struct.pack(">Q", raw))[0]
+    if iec_type in ("SINT", "INT", "DINT", "LINT") and raw >= 1 << (bits - 1):
+        return raw - (1 << bits)
+    return raw
+
+
+class PlcImage:
+    """Register/bit view of a SoftPLC's located variables (what a Modbus client sees)."""
+
+    def __init__(self, plc: SoftPLC):
+        self.plc = plc
+        self.bits: dict[str, dict[int, tuple]] = {"coil": {}, "discrete_input": {}}
+        self.regs: dict[str, dict[int, tuple]] = {"holding_register": {}, "input_register": {}}
+        for lv in plc.located():
+            get, set_ = plc.accessor(lv.address)
+            if lv.registers == 1 and lv.table in self.bits:
+                self.bits[lv.table][lv.modbus_address] = (get, set_)
+            else:
+                for part in range(lv.registers):
+                    self.regs[lv.table][lv.modbus_address + part] = (get, set_, lv.iec_type, lv.registers, part)
+
+    def read_bits(self, table: str, address: int, count: int) -> list[bool]:
+        m = self.bits[table]
+        return [bool(m[a][0]()) if a in m else False for a in range(address, address + count)]
+
+    def write_bits(self, address: int, values) -> None:
+        m = self.bits["coil"]
+        for a, v in zip(range(address, address + len(values)), values):
+            if a in m:
+                m[a][1](bool(v))
+
+    def read_regs(self, table: str, address: int, count: int) -> list[int]:
+        m = self.regs[table]
+        out = []
+        for a in range(address, address + count):
+            e = m.get(a)
+            if e is None:
+                out.append(0)
+                continue
+            get, _, t, n, part = e
+            raw = _raw_of(get(), t, n)
+            out.append((raw >> (16 * (n - 1 - part))) & 0xFFFF)
+        return out
+
+    def write_regs(self, address: int, values) -> None:
+        m = self.regs["holding_register"]
+        pending: dict[int, list] = {}
+        for a, v in zip(range(address, address + len(values)), values):
+            e = m.get(a)
+            if e is None:
+                continue
+            get, set_, t, n, part = e
+            key = a - part
+            if key not in pending:
+                pending[key] = [_raw_of(get(), t, n), set_, t, n]
+            shift = 16 * (n - 1 - part)
+            raw = pending[key][0]
+            pending[key][0] = (raw & ~(0xFFFF << shift)) | ((int(v) & 0xFFFF) << shift)
+        for raw, set_, t, n in pending.values():
+            set_(_value_of(raw, t, n))
+
+
+class _PlcContext(ModbusServerContext):
+    """pymodbus server context answering from the soft PLC (one device, every unit id)."""
+
+    def __init__(self, plc: SoftPLC):       # no super().__init__: no per-device datastore
+        self.plc = plc
+        self.image = PlcImage(plc)
+        self.old_simulator = True
+        self.simdevices = []
+        self._devices = {0: self}
+
+    def device_ids(self):
+        return [0]
+
+    def _check(self, fc: int, address: int, count: int):
+        if self.plc.fault is not None:
+            return ExcCodes.DEVICE_FAILURE
+        if fc not in ALLOWED_FUNCTION_CODES:
+            return ExcCodes.ILLEGAL_FUNCTION
+        size = {1: BITS_SIZE, 5: BITS_SIZE, 15: BITS_SIZE, 2: BITS_SIZE, 4: INPUT_REG_SIZE}.get(fc, HOLDING_SIZE)
+        if address < 0 or count < 1 or address + count > size:
+            return ExcCodes.ILLEGAL_ADDRESS
+        return None
+
+    async def async_getValues(self, device_id, func_code, address, count=1):
+        if (exc := self._check(func_code, address, count)) is not None:
+            return exc
+        with self.plc.lock:
+            if func_code in (1, 5, 15):
+                return self.image.read_bits("coil", address, count)
+            if func_code == 2:
+                return self.image.read_bits("discrete_input", address, count)
+            if func_code == 4:
+                return self.image.read_regs("input_register", address, count)
+            return self.image.read_regs("holding_register", address, count)
+
+    async def async_setValues(self, device_id, func_code, address, values):
+        if (exc := self._check(func_code, address, len(values))) is not None:
+            return exc
+        with self.plc.lock:
+            if func_code in (5, 15):
+                self.image.write_bits(address, values)
+            elif func_code in (6, 16):
+                self.image.write_regs(address, values)
+            else:
+                return ExcCodes.ILLEGAL_FUNCTION
+        return None
+
+
+def _refuse_other_functions(sending: bool, pdu):
+    """Only FC 1-6, 15, 16 reach the datastore; anything else (diagnostics, FC 22, 23, 43 ...) gets exception 1."""
+    if not sending and pdu.function_code not in ALLOWED_FUNCTION_CODES and not isinstance(pdu, ExceptionResponse):
+        fc = pdu.function_code
+
+        async def refuse(context, device_id, fc=fc):
+            return ExceptionResponse(fc, ExcCodes.ILLEGAL_FUNCTION)
+        pdu.datastore_update = refuse
+    return pdu
+
+
+class ModbusPlcServer:
+    """Serve a SoftPLC on 127.0.0.1:port from a background thread (port 0 = ephemeral)."""
+
+    def __init__(self, plc: SoftPLC, host: str = "127.0.0.1", port: int = 502):
+        self.plc = plc
+        self.host = host
+        self.port = port
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._server: ModbusTcpServer | None = None
+        self._thread: threading.Thread | None = None
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+
+    async def _main(self) -> None:
+        self._server = ModbusTcpServer(_PlcContext(self.plc), address=(self.host, self.port),
+                                       trace_pdu=_refuse_other_functions)
+        if not await self._server.listen():
+            self._error = OSError("listen failed (port in use?)")
+            self._ready.set()
+            return
+        self.port = self._server.transport.sockets[0].getsockname()[1]
+        self._ready.set()
+        await self._server.serving
+
+    def start(self) -> "ModbusPlcServer":
+        def run():
+            self._loop = asyncio.new_event_loop()
+            try:
+                self._loop.run_until_complete(self._main())
+            except Exception as exc:           # reported to start()'s caller
+                self._error = exc
+                self._ready.set()
+        self._thread = threading.Thread(target=run, name="modbus-plc", daemon=True)
+        self._thread.start()
+        self._ready.wait(10)
+        if self._error is not None:
+            raise OSError(f"cannot serve Modbus on {self.host}:{self.port}: {self._error}")
+        return self
+
+    def stop(self) -> None:
+        if self._loop is not None and self._server is not None:
+            fut = asyncio.run_coroutine_threadsafe(self._server.shutdown(), self._loop)
+            try:
+                fut.result(5)
+            except Exception:
+                pass
+        if self._thread is not None:
+            self._thread.join(5)
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()

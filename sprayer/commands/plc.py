@@ -1,0 +1,98 @@
+"""`sprayer plc ...`: the soft PLC.
+
+    sprayer plc check FILE.st [FILE2.st ...]       every diagnostic, exit 1 on errors
+    sprayer plc run FILE.st [...] --port N         real-time scan + Modbus TCP on 127.0.0.1:N
+
+Each sub-subcommand is one `_register_<name>` function added to ACTIONS.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def _load(files):
+    """Check and compile; on errors print them all and return None."""
+    from sim_plc.runtime import SoftPLC
+    from sim_plc.st import StError
+    try:
+        return SoftPLC.from_files(files)
+    except StError as exc:
+        print(str(exc), file=sys.stderr)
+        print(f"{len(exc.errors)} error(s): program refused", file=sys.stderr)
+        return None
+
+
+def _cmd_check(args) -> int:
+    from sim_plc.st import StError, check, parse_files
+    try:
+        model = check(parse_files(args.files))
+    except StError as exc:
+        print(str(exc))
+        print(f"{len(exc.errors)} error(s)", file=sys.stderr)
+        return 1
+    for d in model.diagnostics:
+        print(d)
+    pous = [p for p in model.pous.values() if not p.builtin]
+    print(f"ok: {len(pous)} POU(s), {len(model.instances)} program instance(s), "
+          f"tasks: {', '.join(f'{t.name}={t.interval_ms}ms' for t in model.tasks) or 'none'}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from sim_plc.modbus_server import ModbusPlcServer
+    plc = _load(args.files)
+    if plc is None:
+        return 1
+    try:
+        server = ModbusPlcServer(plc, host="127.0.0.1", port=args.port).start()
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"soft PLC running, tick {plc.tick_ms} ms, Modbus TCP on 127.0.0.1:{server.port}", flush=True)
+    deadline = time.monotonic() + args.seconds if args.seconds else None
+    start = time.monotonic()
+    reported = False
+    try:
+        while deadline is None or time.monotonic() < deadline:
+            # real time: run every tick that is due by the wall clock, then sleep to the next one
+            due = int((time.monotonic() - start) * 1000.0 / plc.tick_ms) + 1
+            if plc.fault is None and due > plc.time_ms // plc.tick_ms:
+                plc.scan(due - plc.time_ms // plc.tick_ms)
+            if plc.fault is not None and not reported:
+                print(f"FAULT (PLC stopped, outputs off, Modbus answers exception 4): {plc.fault}",
+                      file=sys.stderr, flush=True)
+                reported = True
+            next_tick = start + (plc.time_ms + plc.tick_ms) / 1000.0
+            time.sleep(max(0.0, min(next_tick - time.monotonic(), 0.05)))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+    return 2 if plc.fault is not None else 0
+
+
+def _register_check(sub) -> None:
+    p = sub.add_parser("check", help="check ST files as MatIEC would; print every error as file:line:col")
+    p.add_argument("files", nargs="+", metavar="FILE.st")
+    p.set_defaults(func=_cmd_check)
+
+
+def _register_run(sub) -> None:
+    p = sub.add_parser("run", help="run ST files in real time and serve OpenPLC's Modbus TCP map")
+    p.add_argument("files", nargs="+", metavar="FILE.st", help="FB library files and the main program file")
+    p.add_argument("--port", type=int, default=502, help="TCP port on 127.0.0.1 (0: any free port)")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
+    p.set_defaults(func=_cmd_run)
+
+
+ACTIONS = [_register_check, _register_run]
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("plc", help="soft PLC: check and run IEC 61131-3 ST programs")
+    sub = parser.add_subparsers(dest="plc_command", metavar="ACTION", required=True)
+    for action in ACTIONS:
+        action(sub)
+    parser.set_defaults(func=lambda args: parser.print_help() or 2)
