@@ -65,22 +65,30 @@ PAPER_GAPS_M = (0.5, 1.0, 1.5, 2.0)
 
 
 def paper_course(gaps_m: tuple[float, ...] = PAPER_GAPS_M, *, run_in_m: float = 1.5,
-                 run_out_m: float = 1.6, lateral_m: float = 1.5, side: str = "left") -> Course:
-    """Papers separated by `gaps_m` (edge to edge), after a run-in, ending with a run-out
-    long enough for the spray to stop after the last paper."""
+                 run_out_m: float = 1.6, lateral_m: float = 1.5,
+                 sides: tuple[str, ...] = SIDES) -> Course:
+    """Papers separated by `gaps_m` (edge to edge along the path), after a run-in,
+    ending with a run-out long enough for the spray to stop after the last paper.
+
+    The papers take the sides in turn (left, right, left, ...): the spacing along the
+    path is the seed's, while on each side consecutive papers are far enough apart
+    (>= 2 m) that every spray can be told apart, although at 6 km/h the stop lag is
+    longer than the 0.5 m gap."""
     if run_in_m < 0:
         raise ParamError(f"paper_course run_in_m = {run_in_m}: must be >= 0")
     if run_out_m <= 0:
         raise ParamError(f"paper_course run_out_m = {run_out_m}: must be > 0")
+    if not sides:
+        raise ParamError("paper_course sides: need at least one side")
     for i, g in enumerate(gaps_m):
         if g <= 0:
             raise ParamError(f"paper_course gaps_m[{i}] = {g} m: must be > 0")
     x = run_in_m
     targets = []
-    for gap in (0.0,) + tuple(gaps_m):
+    for k, gap in enumerate((0.0,) + tuple(gaps_m)):
         x += gap
         targets.append(Target(x, PAPER_LENGTH_M, PAPER_CENTRE_M - PAPER_HEIGHT_M / 2,
-                              PAPER_CENTRE_M + PAPER_HEIGHT_M / 2, lateral_m, side))
+                              PAPER_CENTRE_M + PAPER_HEIGHT_M / 2, lateral_m, sides[k % len(sides)]))
         x += PAPER_LENGTH_M
     return Course(tuple(targets), x + run_out_m)
 

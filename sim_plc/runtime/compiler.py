@@ -243,7 +243,7 @@ class _Gen:
         self.span = info.pou.span
         if self.is_function:
             inputs = info.params("VAR_INPUT")
-            args = ", ".join(f"v_{v.key}={self.value_code(default_value(v.type)) if isinstance(v.type, Elem) else 'None'}"
+            args = ", ".join(f"v_{v.key}={self.init_code(v.type, v.init, info.vars) if isinstance(v.type, (Elem, EnumT)) else 'None'}"
                              for v in inputs)
             self.emit(0, f"def F_{info.key}({args}):")
             for v in own.values():

@@ -822,19 +822,18 @@ class _Checker:
         elif key in _REAL_FUNCS:
             t = types[0]
             if t is ANY_INT or t is ANY_REAL:
-                t = ELEMENTARY["LREAL"]
-                settle(vals[0], t)
+                return ANY_REAL          # a literal argument: the context gives the type (settle)
             if cat(t) == "REAL":
                 return t
         elif key == "EXPT":
             t = types[0]
-            if t in (ANY_INT, ANY_REAL):
-                t = ELEMENTARY["LREAL"]
-                settle(vals[0], t)
-            if cat(t) == "REAL" and cat(types[1]) in ("INT", "REAL"):
+            if cat(types[1]) in ("INT", "REAL"):
                 if types[1] in (ANY_INT, ANY_REAL):
-                    settle(vals[1], t if types[1] is ANY_REAL else ELEMENTARY["DINT"])
-                return t
+                    settle(vals[1], ELEMENTARY["LREAL"] if types[1] is ANY_REAL else ELEMENTARY["DINT"])
+                if t in (ANY_INT, ANY_REAL):
+                    return ANY_REAL
+                if cat(t) == "REAL":
+                    return t
         elif key in ("MIN", "MAX", "LIMIT"):
             t = same((vals, types))
             if t is not None and cat(t) in ("INT", "BIT", "REAL", "TIME"):
@@ -929,8 +928,14 @@ def settle(e: A.Expr, t) -> None:
         elif isinstance(e, A.Binary) and e.op not in ("=", "<>", "<", "<=", ">", ">="):
             settle(e.left, t)
             settle(e.right, t)
-        elif isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.name == "TRUNC":
-            pass
+        elif isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std":
+            # generic standard functions of literals (SQRT(16.0), MIN(3, 7)) take the context's type
+            name = e.sym.name
+            skip = {"SEL": 1, "MUX": 1}.get(name, 0)
+            if name in ("ABS", "MIN", "MAX", "LIMIT", "SEL", "MUX", "MOVE", "EXPT") or name in _REAL_FUNCS:
+                args = e.args[skip:1] if name == "EXPT" else e.args[skip:]
+                for a in args:
+                    settle(a.value, t)
 
 
 def analyse(files: list[A.SourceFile], library: list[A.SourceFile]) -> Model:

@@ -449,7 +449,7 @@ class _Lowerer:
             return A.Member(sp, obj=self.expr(self.field(n, "object")), member=self.text(member))
         if t == "index_expression":
             return A.Index(sp, obj=self.expr(self.field(n, "object")),
-                           indices=[self.expr(i) for i in self.fields(n, "index")])
+                           indices=[self.expr(i) for i in self.fields(n, "index") if i.is_named])
         if t == "call_expression":
             fn = self.field(n, "function")
             if fn is None or fn.type != "identifier":

@@ -1,0 +1,183 @@
+"""The lab rig: the real sprayer program in the soft PLC, wired to the plant every scan.
+
+One tick: the plant advances under the PLC's outputs of the last scan and produces
+the raw inputs, which are written to the PLC's located inputs; then the PLC scans
+once. Both run on the PLC's virtual clock. The rig records what the lab measures:
+scan times, nozzle positions and the plant's spray output per section.
+"""
+from __future__ import annotations
+
+import random
+import re
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from sim_plc.plant.course import Course
+from sim_plc.plant.params import ParamError, PlantParams
+from sim_plc.plant.sprayer import CLOSED, CLOSING, OPEN, SprayerPlant
+
+REPO = Path(__file__).resolve().parents[2]
+PROGRAM_FILES = (REPO / "plc" / "lib", REPO / "plc" / "openplc" / "sprayer_main.st")
+INSTANCE = "instance0"
+MODE_OFF, MODE_CONVENTIONAL, MODE_SENSOR = 0, 1, 2
+SOURCE_OPTICAL = 1
+SIDES = ("left", "right")
+MAX_RUN_ON_S = 5.0  # a pass waits at most this long after the course for the spray to stop
+
+
+def program_sources(task_ms: float | None = None) -> list[Path]:
+    """The sprayer program's ST files; with task_ms, a copy of the OpenPLC wrapper whose
+    task interval is changed (the program itself is not touched)."""
+    lib_dir, main = PROGRAM_FILES
+    if not main.exists():
+        raise FileNotFoundError(f"{main}: the sprayer program is not in the tree")
+    files = sorted(lib_dir.glob("*.st"))
+    if task_ms is None:
+        return files + [main]
+    if task_ms <= 0:
+        raise ParamError(f"task_ms = {task_ms}: the PLC task interval must be > 0")
+    text, n = re.subn(r"INTERVAL\s*:=\s*T#[0-9A-Za-z_.]+", f"INTERVAL := T#{task_ms:g}ms", main.read_text())
+    if n != 1:
+        raise ValueError(f"{main}: expected one TASK INTERVAL to override, found {n}")
+    tmp = Path(tempfile.mkdtemp(prefix="sprayer_task_")) / main.name
+    tmp.write_text(text)
+    return files + [tmp]
+
+
+def load_plc(task_ms: float | None = None):
+    """A SoftPLC running the sprayer program (optionally at another task interval)."""
+    from sim_plc.runtime import SoftPLC
+    return SoftPLC.from_files([str(p) for p in program_sources(task_ms)])
+
+
+def _port(plc, name: str):
+    """Fast (get, set) of instance0.<name>. A located input is reached through its
+    address, i.e. the input image the PLC copies in at every scan (found by path,
+    so no address is typed here)."""
+    path = f"{INSTANCE}.{name}"
+    lv = next((v for v in plc.located() if v.path.lower() == path.lower()), None)
+    return plc.accessor(lv.address if lv is not None and lv.direction == "input" else path)
+
+
+@dataclass
+class PassTrace:
+    """One pass of the plant along a course, scan by scan."""
+    course: Course
+    speed_mps: float
+    latency_s: float
+    t: np.ndarray
+    x: np.ndarray
+    spray: dict[str, np.ndarray]          # side -> spray bit mask per scan
+    litres_plant: float                   # what the nozzles really gave (l)
+    detail: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+class LabRig:
+    """The soft PLC with the sprayer program, a plant around it, and the operator's controls."""
+
+    def __init__(self, plc, params: PlantParams, *, rng: random.Random | None = None):
+        self.plc = plc
+        self.params = params
+        self.tick_s = float(plc.tick_s)
+        n = params.sections
+        self._outs = [_port(plc, f"do_sec_{side}_{k}")[0] for side in SIDES for k in range(1, n + 1)]
+        self._main = _port(plc, "do_main_valve")[0]
+        names = ("optical_left", "optical_right", "height_left", "height_right", "pressure", "flow")
+        self._ins = [(_port(plc, f"ai_{nm}")[1], nm) for nm in names]
+        self._set_speed = _port(plc, "cmd_speed_mps")[1]
+        self.plant = SprayerPlant(params, Course((), 1.0), rng or random.Random(0), self.tick_s)
+        self._ticks = 0
+        self.set("di_main_switch", True)
+        self.set("di_estop_ok", True)
+        self.set("di_mode_sensor", False)
+        self.set("cmd_source", SOURCE_OPTICAL)
+        self.set("cfg_sensor_ahead_m", params.sensor_ahead_m)
+        self.configure(mode=MODE_SENSOR, compensate=False)
+
+    def drive_at(self, speed_mps: float) -> PlantParams:
+        """Change the set speed (validated like every parameter); returns the new parameters."""
+        self.params = self.plant.params = replace(self.params, speed_mps=speed_mps)
+        return self.params
+
+    def set(self, name: str, value) -> None:
+        _port(self.plc, name)[1](value)
+
+    def get(self, name: str):
+        return _port(self.plc, name)[0]()
+
+    def configure(self, *, mode: int, compensate: bool, open_s: float = 0.0, close_s: float = 0.0) -> None:
+        if open_s < 0 or close_s < 0:
+            raise ParamError(f"compensation delays open_s = {open_s}, close_s = {close_s}: must be >= 0")
+        self.set("cmd_mode", mode)
+        self.set("cmd_compensate", 1 if compensate else 0)
+        self.set("cfg_valve_open_s", float(open_s))
+        self.set("cfg_valve_close_s", float(close_s))
+
+    def totals_l(self) -> dict[str, float]:
+        return {k: float(self.get(f"tot_{k}_l")) for k in ("conv_left", "conv_right", "sensor_left", "sensor_right")}
+
+    def settle(self, seconds: float, rng: random.Random) -> None:
+        """Drive on an empty stretch (pump running) until things are steady."""
+        length = self.params.speed_mps * seconds * 2 + 1.0
+        self.plant.new_pass(Course((), length), rng)
+        self._run(round(seconds / self.tick_s), record=None)
+
+    def run_pass(self, course: Course, rng: random.Random, *, wait_spray_stop: bool = True,
+                 detail: bool = False) -> PassTrace:
+        """Drive the course from x = 0 to its end (and until the spray stops, if asked)."""
+        plant = self.plant
+        plant.new_pass(course, rng)
+        rec: dict[str, list] = {"t": [], "x": [], "left": [], "right": [], "litres": [0.0]}
+        if detail:
+            rec.update(optical_left=[], valve_cmd_left=[], valve_open_left=[], pipe_bar_left=[])
+        end_x = course.length_m
+        limit = round((end_x / (self.params.speed_mps * 0.7) + MAX_RUN_ON_S) / self.tick_s)
+        steps = 0
+        while steps < limit:
+            self._run(1, rec)
+            steps += 1
+            if plant.x >= end_x and (not wait_spray_stop or self._quiet()):
+                break
+        return PassTrace(course, self.params.speed_mps, plant.latency_s,
+                         np.array(rec["t"]), np.array(rec["x"]),
+                         {"left": np.array(rec["left"], dtype=np.int64),
+                          "right": np.array(rec["right"], dtype=np.int64)},
+                         rec["litres"][0],
+                         {k: np.array(v) for k, v in rec.items()
+                          if k not in ("t", "x", "left", "right", "litres")})
+
+    def _quiet(self) -> bool:
+        plant = self.plant
+        return plant.spray_left == 0 and plant.spray_right == 0 and all(s == CLOSED for s in plant.state)
+
+    def _run(self, n: int, record: dict | None) -> None:
+        plant, plc, tick = self.plant, self.plc, self.tick_s
+        outs, main, ins, set_speed = self._outs, self._main, self._ins, self._set_speed
+        gnss_every = max(1, round(self.params.gnss_period_s / tick))
+        inp = plant.inputs
+        detail = record is not None and "optical_left" in record
+        n_sec = self.params.sections
+        for _ in range(n):
+            cmds = [bool(g()) for g in outs]
+            inp = plant.step(tick, cmds, bool(main()))
+            for setter, nm in ins:
+                setter(getattr(inp, nm))
+            self._ticks += 1
+            if self._ticks % gnss_every == 1 or gnss_every == 1:
+                set_speed(plant.speed_mps)
+            plc.scan(1)
+            if record is not None:
+                record["t"].append(plant.t)
+                record["x"].append(plant.x)
+                record["left"].append(plant.spray_left)
+                record["right"].append(plant.spray_right)
+                record["litres"][0] += plant.total_flow_lps * tick
+                if detail:
+                    record["optical_left"].append(inp.optical_left)
+                    record["valve_cmd_left"].append(sum(int(c) << k for k, c in enumerate(cmds[:n_sec])))
+                    record["valve_open_left"].append(sum(int(s == OPEN or s == CLOSING) << k
+                                                         for k, s in enumerate(plant.state[:n_sec])))
+                    record["pipe_bar_left"].append(list(plant.pipe_bar[:n_sec]))

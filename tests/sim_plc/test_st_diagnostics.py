@@ -1,0 +1,145 @@
+"""A broken ST file is refused with every error, each as file:line:col: message."""
+import subprocess
+import sys
+
+import pytest
+
+from sim_plc.runtime import SoftPLC
+from sim_plc.st import StError, check, parse_files, parse_text
+
+BROKEN = """// a line comment
+FUNCTION_BLOCK Guard
+  VAR_INPUT p : REAL; END_VAR
+  VAR_OUTPUT q : BOOL; END_VAR
+  VAR t : TON; x AT %QX0.0 : BOOL; END_VAR
+  t(IN := p > 1.5, PT := T#1s, XX := TRUE);
+  q := t.Q;
+END_FUNCTION_BLOCK
+FUNCTION_BLOCK P
+  VAR_INPUT a : INT; END_VAR
+END_FUNCTION_BLOCK
+PROGRAM Main
+  VAR
+    i : INT;
+    d : DINT;
+    r : REAL;
+    i : BOOL;
+    v AT %QX0.1 : BOOL;
+    w AT %IW3 : REAL;
+  END_VAR
+  VAR
+    z AT %QZ9 : INT;
+  END_VAR
+  r := i;
+  d := i;
+  undeclared := 1;
+  #tmp := 2;
+  d := "x";
+END_PROGRAM
+"""
+
+
+def diag_lines(text, name="broken.st"):
+    with pytest.raises(StError) as exc:
+        check(parse_text(text, name))
+    return str(exc.value).splitlines()
+
+
+def test_every_error_is_reported_with_position():
+    lines = diag_lines(BROKEN)
+    text = "\n".join(lines)
+    expected = [
+        "broken.st:1:1: '//' comments are refused by MatIEC",
+        "broken.st:5:21: located variable x in FUNCTION_BLOCK Guard",
+        "broken.st:6:32: TON has no parameter XX",
+        "broken.st:9:16: a POU named P is refused by MatIEC",
+        "broken.st:17:5: duplicate variable i",
+        "broken.st:14:5: MatIEC refuses a VAR block mixing located and unlocated variables",
+        "broken.st:19:10: w : REAL cannot be located at %IW3",
+        "broken.st:22:10: syntax error near '%Q'",
+        "broken.st:24:8: type mismatch in assignment: INT where REAL is expected: MatIEC refuses implicit "
+        "conversions, write INT_TO_REAL",
+        "broken.st:25:8: type mismatch in assignment: INT where DINT is expected",
+        "broken.st:26:3: undeclared variable undeclared",
+        "broken.st:27:3: Siemens syntax '#name' is refused by MatIEC",
+        "broken.st:28:8: Siemens syntax \"x\"",
+    ]
+    for e in expected:
+        assert e in text, f"missing: {e}\n--- got:\n{text}"
+    assert all(line.startswith("broken.st:") for line in lines)
+
+
+def test_syntax_errors_have_positions_and_do_not_stop_the_report():
+    lines = diag_lines("PROGRAM Main\n  VAR x : INT; END_VAR\n  x := (1 + ;\n  y := 2;\nEND_PROGRAM\n")
+    assert any(line.startswith("broken.st:3:") and "syntax error" in line for line in lines)
+    assert any(line.startswith("broken.st:4:3: undeclared variable y") for line in lines)
+
+
+def test_errors_name_the_right_file_among_several(tmp_path):
+    lib = tmp_path / "lib.st"
+    lib.write_text("FUNCTION_BLOCK Twice\n  VAR_INPUT x : INT; END_VAR\n  VAR_OUTPUT y : INT; END_VAR\n"
+                   "  y := x * 2;\nEND_FUNCTION_BLOCK\n")
+    main = tmp_path / "main.st"
+    main.write_text("PROGRAM Main\n  VAR t : Twice; a : INT; b : DINT; END_VAR\n  t(x := a, y => b);\nEND_PROGRAM\n")
+    with pytest.raises(StError) as exc:
+        SoftPLC.from_files([lib, main])
+    assert str(exc.value).startswith(f"{main}:3:")
+    main.write_text("PROGRAM Main\n  VAR t : Twice; a : INT := 4; b : INT; END_VAR\n  t(x := a, y => b);\nEND_PROGRAM\n")
+    plc = SoftPLC.from_files([lib, main])
+    plc.scan()
+    assert plc.get("instance0.b") == 8
+
+
+def test_more_matiec_refusals():
+    text = "\n".join(diag_lines("""
+FUNCTION_BLOCK FB1
+  VAR_INPUT a : INT; END_VAR
+  VAR_OUTPUT q : BOOL; END_VAR
+  q := a > 0;
+END_FUNCTION_BLOCK
+PROGRAM Main
+  VAR CONSTANT k : INT := 3; END_VAR
+  VAR f : FB1; x : INT; s : SINT; b : BOOL; END_VAR
+  k := 4;
+  f(a := 1);
+  f.q := TRUE;
+  s := 300;
+  x := FB1(a := 2);
+  b := x AND b;
+  IF x THEN x := 1; END_IF;
+  f(q := b);
+END_PROGRAM
+"""))
+    for e in ["k is a CONSTANT", "cannot be assigned from outside", "literal 300 is out of range for SINT",
+              "FUNCTION_BLOCK FB1 must be called through an instance", "operands of AND have different types",
+              "condition must be BOOL", "q is an output of FB1: write q => variable"]:
+        assert e in text, e
+
+
+def test_plc_check_cli_prints_all_errors_and_fails(tmp_path):
+    bad = tmp_path / "bad.st"
+    bad.write_text(BROKEN)
+    r = subprocess.run([sys.executable, "-m", "sprayer", "plc", "check", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 1
+    assert f"{bad}:24:8: type mismatch" in r.stdout and f"{bad}:1:1:" in r.stdout
+    good = tmp_path / "good.st"
+    good.write_text("PROGRAM Main VAR x : INT; END_VAR x := x + 1; END_PROGRAM\n")
+    r = subprocess.run([sys.executable, "-m", "sprayer", "plc", "check", str(good)], capture_output=True, text=True)
+    assert r.returncode == 0 and "ok:" in r.stdout
+
+
+def test_parse_files_reports_unreadable_file(tmp_path):
+    units = parse_files([tmp_path / "missing.st"])
+    assert units.diagnostics and "cannot read file" in units.diagnostics[0].message
+
+
+def test_ast_nodes_carry_spans_and_declarations_types():
+    units = parse_text("PROGRAM Main\n  VAR x AT %QX0.1 : BOOL := TRUE; (* valve *) END_VAR\n  x := NOT x;\nEND_PROGRAM\n",
+                       "a.st")
+    pou = units[0].pous[0]
+    decl = pou.blocks[0].decls[0]
+    assert (decl.span.line, decl.span.col, decl.address, decl.type.name, decl.init.value, decl.comment) == \
+        (2, 7, "%QX0.1", "BOOL", True, "valve")
+    stmt = pou.body[0]
+    assert (stmt.span.file, stmt.span.line, stmt.span.col) == ("a.st", 3, 3)
+    assert units[0].text[stmt.span.start:stmt.span.end].startswith("x := NOT x")
