@@ -28,8 +28,8 @@ class OrchardConfig:
     tree_spacing_m: float = 2.0           # along the row
     row_spacing_m: float = 4.5            # between row centre lines
     sprayer_offset_m: float = 0.08        # sprayer's lateral offset from the alley centre (>0: towards right)
-    lead_in_m: float = 3.0                # track before the first tree centre
-    lead_out_m: float = 3.0               # track after the last tree centre
+    lead_in_m: float = 2.0                # track before the first tree centre
+    lead_out_m: float = 2.0               # track after the last tree centre (45 trees: a 92 m run)
     missing_right: tuple[int, ...] = (11, 30)   # indices of dead / absent trees
     missing_left: tuple[int, ...] = (7, 38)
     height_range_m: tuple[float, float] = (2.9, 3.8)

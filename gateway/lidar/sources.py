@@ -1,0 +1,32 @@
+"""Open any recorded scan log by what it is: a ROS 2 bag folder, an NPZ or text log, or a run folder."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from gateway.lidar.plainlog import TEXT_MAGIC, LogError, read_npz, read_text
+from gateway.lidar.rosbag import read_bag
+from gateway.lidar.scan import ScanLog
+
+
+def open_log(path: str | Path, progress=None) -> ScanLog:
+    """Read a whole log. A folder is a bag (metadata.yaml) or a simulated run (scans.npz, else bag/)."""
+    path = Path(path)
+    if not path.exists():
+        raise LogError(f"{path}: no such file or folder")
+    if path.is_dir():
+        if (path / "metadata.yaml").exists():
+            return read_bag(path, progress=progress)
+        if (path / "scans.npz").exists():
+            return read_npz(path / "scans.npz")
+        if (path / "scans.txt").exists():
+            return read_text(path / "scans.txt")
+        if (path / "bag" / "metadata.yaml").exists():
+            return read_bag(path / "bag", progress=progress)
+        raise LogError(f"{path}: folder holds no ROS 2 bag (metadata.yaml) nor scans.npz / scans.txt")
+    if path.suffix == ".npz":
+        return read_npz(path)
+    with path.open("rb") as f:
+        head = f.read(len(TEXT_MAGIC))
+    if head == TEXT_MAGIC.encode():
+        return read_text(path)
+    raise LogError(f"{path}: not a scan log (neither NPZ, nor text starting {TEXT_MAGIC!r}, nor a bag folder)")
