@@ -1,0 +1,166 @@
+"""Modbus TCP against the soft PLC as a client sees OpenPLC: `sprayer plc run` in a subprocess, and a server thread."""
+import os
+import re
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+import pytest
+from pymodbus.client import ModbusTcpClient
+
+from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.runtime import SoftPLC
+
+PROGRAM = """
+PROGRAM Main
+  VAR
+    setpoint AT %MW3 : INT;     (* written by the gateway *)
+    rate AT %MD1 : REAL;        (* l/s, written by the gateway *)
+  END_VAR
+  VAR
+    doubled AT %QW0 : INT;
+    valve AT %QX0.2 : BOOL;
+    total AT %MD2 : REAL;
+    big AT %ML0 : LINT;
+  END_VAR
+  VAR
+    button AT %IX0.1 : BOOL;
+  END_VAR
+  doubled := setpoint * 2;
+  valve := setpoint > 10;
+  total := rate * 2.0;
+  big := -5;
+END_PROGRAM
+CONFIGURATION Config0
+  RESOURCE Res0 ON PLC
+    TASK main (INTERVAL := T#5ms, PRIORITY := 0);
+    PROGRAM instance0 WITH main : Main;
+  END_RESOURCE
+END_CONFIGURATION
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(pred, timeout=5.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def f32_regs(x: float) -> list[int]:
+    raw = struct.unpack(">I", struct.pack(">f", x))[0]
+    return [raw >> 16, raw & 0xFFFF]
+
+
+def regs_f32(regs) -> float:
+    return struct.unpack(">f", struct.pack(">I", (regs[0] << 16) | regs[1]))[0]
+
+
+@pytest.fixture
+def plc_run(tmp_path):
+    lib = tmp_path / "lib.st"
+    lib.write_text("(* library file: nothing but a comment *)\n")
+    main = tmp_path / "main.st"
+    main.write_text(PROGRAM)
+    port = free_port()
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "sprayer", "plc", "run", str(lib), str(main), "--port", str(port),
+                             "--seconds", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    line = proc.stdout.readline()
+    assert f"127.0.0.1:{port}" in line, line + proc.stderr.read()
+    yield port
+    proc.terminate()
+    proc.wait(10)
+
+
+def test_round_trip_with_plc_run_subprocess(plc_run):
+    c = ModbusTcpClient("127.0.0.1", port=plc_run)
+    assert c.connect()
+    try:
+        assert not c.write_register(1024 + 3, 21).isError()
+        assert not c.write_registers(2048 + 2, f32_regs(1.25)).isError()
+        assert wait_for(lambda: c.read_holding_registers(0, count=1).registers == [42])
+        assert c.read_coils(0, count=3).bits[:3] == [False, False, True]
+        assert c.read_holding_registers(1024 + 3, count=1).registers == [21]     # reads back what it wrote
+        assert regs_f32(c.read_holding_registers(2048 + 4, count=2).registers) == 2.5
+        assert c.read_holding_registers(4096, count=4).registers == [0xFFFF] * 3 + [0xFFFB]
+        # the unit id is ignored
+        assert c.read_holding_registers(0, count=1, device_id=17).registers == [42]
+        # a write to what the program assigns is overwritten on the next scan
+        c.write_register(0, 7)
+        assert wait_for(lambda: c.read_holding_registers(0, count=1).registers == [42])
+        # beyond the map: exception 2; other function codes: exception 1
+        r = c.read_holding_registers(8192, count=1)
+        assert r.isError() and r.exception_code == 2
+        r = c.read_input_registers(1024, count=1)
+        assert r.isError() and r.exception_code == 2
+        r = c.diag_read_diagnostic_register()
+        assert r.isError() and r.exception_code == 1
+        # an unmapped slot inside the map reads 0
+        assert c.read_holding_registers(1024 + 100, count=1).registers == [0]
+    finally:
+        c.close()
+
+
+def test_plc_run_refuses_broken_file(tmp_path):
+    bad = tmp_path / "bad.st"
+    bad.write_text("PROGRAM Main\n  VAR x : INT; END_VAR\n  x := y;\nEND_PROGRAM\n")
+    r = subprocess.run([sys.executable, "-m", "sprayer", "plc", "run", str(bad), "--port", "0", "--seconds", "1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    assert f"{bad}:3:8: undeclared variable y" in r.stderr
+
+
+def test_fault_is_visible_to_modbus_clients():
+    plc = SoftPLC.from_source("""
+PROGRAM Main
+  VAR d AT %MW0 : INT := 1; END_VAR
+  VAR q AT %QX0.0 : BOOL; x AT %QW1 : INT; END_VAR
+  q := TRUE;
+  x := 100 / d;
+END_PROGRAM
+""", "f.st")
+    plc.scan()
+    with ModbusPlcServer(plc, port=0) as srv:
+        c = ModbusTcpClient("127.0.0.1", port=srv.port)
+        assert c.connect()
+        try:
+            assert c.read_coils(0, count=1).bits[0] is True
+            assert c.read_holding_registers(1, count=1).registers == [100]
+            c.write_register(1024, 0)
+            plc.scan()
+            assert plc.fault is not None and plc.fault.line == 6
+            r = c.read_coils(0, count=1)
+            assert r.isError() and r.exception_code == 4
+            r = c.write_register(1024, 5)
+            assert r.isError() and r.exception_code == 4
+            plc.warm_restart()
+            assert c.read_holding_registers(1, count=1).registers == [0]
+            assert c.read_coils(0, count=1).bits[0] is False      # outputs reset; not scanned yet
+        finally:
+            c.close()
+
+
+def test_fc6_on_half_of_an_md_keeps_the_other_half():
+    plc = SoftPLC.from_source("PROGRAM Main\n VAR v AT %MD5 : DINT := 16#12345678; END_VAR\nEND_PROGRAM\n")
+    with ModbusPlcServer(plc, port=0) as srv:
+        c = ModbusTcpClient("127.0.0.1", port=srv.port)
+        assert c.connect()
+        try:
+            assert c.read_holding_registers(2048 + 10, count=2).registers == [0x1234, 0x5678]
+            c.write_register(2048 + 11, 0x0001)
+            assert plc.get("%MD5") == 0x12340001
+            c.write_registers(2048 + 10, [0xFFFF, 0xFFFF])
+            assert plc.get("instance0.v") == -1
+        finally:
+            c.close()
