@@ -62,7 +62,7 @@ class EventRow:
     start_bridged: bool
     stop_bridged: bool
     breaks: int
-    latency_s: float               # this replication's detection latency (plant draw)
+    latency_s: float               # the plant's detection latency for this target passage
 
 
 @dataclass
@@ -144,7 +144,7 @@ def run_lag_series(rig: LabRig, protocol: LagProtocol, *, compensate: bool, open
             for ev in evs:
                 rows.append(EventRow(compensate, speed, rep, ev.target, gaps[ev.target], ev.sprayed,
                                      ev.start_delay_s, ev.stop_delay_s, ev.start_lag_m, ev.stop_lag_m,
-                                     ev.start_bridged, ev.stop_bridged, ev.breaks, trace.latency_s))
+                                     ev.start_bridged, ev.stop_bridged, ev.breaks, trace.latencies[ev.target]))
             if progress:
                 progress(1)
     rig.drive_at(base.speed_mps)

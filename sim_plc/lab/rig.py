@@ -67,7 +67,7 @@ class PassTrace:
     """One pass of the plant along a course, scan by scan."""
     course: Course
     speed_mps: float
-    latency_s: float
+    latencies: list[float]                # detection latency of each target passage (s)
     t: np.ndarray
     x: np.ndarray
     spray: dict[str, np.ndarray]          # side -> spray bit mask per scan
@@ -141,7 +141,7 @@ class LabRig:
             steps += 1
             if plant.x >= end_x and (not wait_spray_stop or self._quiet()):
                 break
-        return PassTrace(course, self.params.speed_mps, plant.latency_s,
+        return PassTrace(course, self.params.speed_mps, list(plant.latencies),
                          np.array(rec["t"]), np.array(rec["x"]),
                          {"left": np.array(rec["left"], dtype=np.int64),
                           "right": np.array(rec["right"], dtype=np.int64)},

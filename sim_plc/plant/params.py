@@ -4,15 +4,18 @@ Units are SI as used across the project: m, s, m/s, bar, l, l/s. The defaults
 are calibrated so that the PLC program with look-ahead compensation off shows
 the delays of seed 001 (Khodabakhshian & Javadpour 2021), Tables 2-4:
 
-- start delay ~0.32 s = detection latency 0.21 + valve opening 0.09
-  + pipe fill to the spray threshold ~0.01 + half a scan;
-- stop delay ~0.57 s = detection latency 0.21 + valve closing 0.13
-  + residual pressure decay to the threshold 0.16 s * ln(4) = 0.22 (seed 3.1.2:
-  the cutoff delay comes from the residual pressure between valve and nozzle);
-- spread between replications ~0.13 s (the seed's error mean square 0.02 s^2)
-  mostly from the detection latency, drawn once per replication; the valve
-  and pipe jitter per actuation is kept small so that a 0.6 m paper at 6 km/h
-  can still be hit when the PLC opens and closes early (compensation on).
+- start delay ~0.32 s = detection latency 0.265 + valve opening 0.04
+  + pipe fill to the spray threshold ~0.01 + the PLC's scan;
+- stop delay ~0.57 s = detection latency 0.265 + valve closing 0.05
+  + residual pressure decay to the threshold 0.17 s * ln(1.85 / 0.43) = 0.25
+  (seed 3.1.2: the cut-off itself is quick, the residual pressure between valve
+  and nozzle makes the stop delay);
+- spread ~0.13 s (the seed's error mean square 0.02 s^2) from the detection
+  latency, drawn per target passage and shared by its two edges (sensor
+  response, analog input filter, output relay); the valve and pipe jitter per
+  actuation is small. So a 0.6 m paper at 6 km/h can still be hit when the PLC
+  opens and closes early (compensation on): the valve command then lasts only
+  0.36 s - (0.57 - 0.32) s = 0.11 s, longer than the 0.04 s opening delay.
 
 Departures from the seed, on purpose: the nozzle gives 1.5 l/min rather than
 1.8 l/min so that ten open sections (900 l/h) stay inside the 0-1000 l/h
@@ -49,14 +52,14 @@ class PlantParams:
     optical_range_m: float = 3.0            # full scale; a sensor that sees nothing reads it
     height_range_m: float = 5.0             # height sensor full scale; reads 0 m on no canopy
     optical_noise_m: float = 0.005          # SD of the distance reading when a target is seen (m)
-    detect_latency_s: float = 0.21          # mean latency sensor + analog input + output relay (s)
-    detect_latency_sd_s: float = 0.13       # its SD between replications (gamma distributed) (s)
+    detect_latency_s: float = 0.265         # mean latency sensor + analog input + output relay (s)
+    detect_latency_sd_s: float = 0.13       # its SD between target passages (gamma distributed) (s)
 
     # --- solenoid valves (electrical + mechanical delay) ---
-    valve_open_delay_s: float = 0.09        # mean delay from energizing to open (s)
-    valve_open_jitter_s: float = 0.02       # SD per actuation (gamma distributed) (s)
-    valve_close_delay_s: float = 0.13       # mean delay from de-energizing to closed (s)
-    valve_close_jitter_s: float = 0.02      # SD per actuation (s)
+    valve_open_delay_s: float = 0.04        # mean delay from energizing to open (s)
+    valve_open_jitter_s: float = 0.01       # SD per actuation (gamma distributed) (s)
+    valve_close_delay_s: float = 0.05       # mean delay from de-energizing to closed (s)
+    valve_close_jitter_s: float = 0.015     # SD per actuation (s)
 
     # --- pump, manifold and pipes ---
     regulator_pressure_bar: float = 1.85    # pump regulator pressure with no flow (bar)
@@ -64,8 +67,8 @@ class PlantParams:
     line_loss_bar_per_lps2: float = 1.6     # manifold drop = k * (total flow in l/s)^2 (bar)
     manifold_tau_s: float = 0.05            # manifold pressure time constant (s)
     pipe_fill_tau_s: float = 0.03           # valve-to-nozzle pipe pressure rise time constant (s)
-    pipe_drain_tau_s: float = 0.16          # residual pressure decay time constant after closing (s)
-    pipe_drain_jitter_rel: float = 0.15     # SD of that time constant per closing, fraction
+    pipe_drain_tau_s: float = 0.17          # residual pressure decay time constant after closing (s)
+    pipe_drain_jitter_rel: float = 0.1      # SD of that time constant per closing, fraction
 
     # --- nozzles ---
     nozzle_flow_lps: float = 1.5 / 60.0     # flow of one nozzle at the reference pressure (l/s)

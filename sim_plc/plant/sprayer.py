@@ -41,21 +41,24 @@ def gamma_draw(rng: random.Random, mean: float, sd: float) -> float:
 
 
 class _SideView:
-    """The targets on one side, scanned by a pointer that only moves forward."""
-    __slots__ = ("targets", "idx")
+    """The targets on one side as the sensor reports them: each shifted along the path
+    by its own detection latency. A pointer that only moves forward keeps it cheap."""
+    __slots__ = ("items", "idx")
 
-    def __init__(self, targets: list[Target]):
-        self.targets = targets
+    def __init__(self, items: list[tuple[float, float, Target]]):
+        self.items = sorted(items, key=lambda it: it[0])
         self.idx = 0
 
     def at(self, x: float) -> Target | None:
-        ts = self.targets
+        items = self.items
         i = self.idx
-        while i < len(ts) and x >= ts[i].x_end:
+        while i < len(items) and x >= items[i][1]:
             i += 1
         self.idx = i
-        if i < len(ts) and ts[i].x_start <= x:
-            return ts[i]
+        while i < len(items) and items[i][0] <= x:
+            if x < items[i][1]:
+                return items[i][2]
+            i += 1
         return None
 
 
@@ -103,11 +106,17 @@ class SprayerPlant:
         self.x = 0.0
         self.speed_mps = p.speed_mps
         self._speed_err = 0.0
-        self.latency_s = gamma_draw(rng, p.detect_latency_s, p.detect_latency_sd_s)
-        self._views = {s: _SideView([t for t in course.targets if t.side == s]) for s in ("left", "right")}
+        # the latency of every target passage is drawn first, so that two runs from the
+        # same generator (compensation off and on) see the same targets the same way
+        self.latencies = [gamma_draw(rng, p.detect_latency_s, p.detect_latency_sd_s) for _ in course.targets]
+        views: dict[str, list] = {"left": [], "right": []}
+        for t, lat in zip(course.targets, self.latencies):
+            shift = lat * p.speed_mps - p.sensor_ahead_m      # nozzle position when it is reported
+            views[t.side].append((t.x_start + shift, t.x_end + shift, t))
+        self._views = {s: _SideView(v) for s, v in views.items()}
 
-    def _sense(self, side: str, xs: float) -> tuple[int, int]:
-        t = self._views[side].at(xs)
+    def _sense(self, side: str, x: float) -> tuple[int, int]:
+        t = self._views[side].at(x)
         p = self.params
         if t is None:
             return RAW_MAX, 0
@@ -128,11 +137,10 @@ class SprayerPlant:
             self._speed_err = self._speed_err * self._phi + self._speed_kick * rng.gauss(0.0, 1.0)
         v = self.speed_mps = p.speed_mps * (1.0 + self._speed_err)
         self.x += v * dt
-        # sensors see where they were one detection latency ago
-        xs = self.x + p.sensor_ahead_m - self.latency_s * v
+        # sensors ride ahead of the nozzles and report each target one latency late
         inp = self.inputs
-        inp.optical_left, inp.height_left = self._sense("left", xs)
-        inp.optical_right, inp.height_right = self._sense("right", xs)
+        inp.optical_left, inp.height_left = self._sense("left", self.x)
+        inp.optical_right, inp.height_right = self._sense("right", self.x)
         # valves (electrical delay) and the pipe from each valve to its nozzle
         state, deadline, pipe, decay = self.state, self.deadline, self.pipe_bar, self._decay
         pm = self.manifold_bar

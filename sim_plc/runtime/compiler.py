@@ -510,6 +510,8 @@ class _Gen:
         cat = lt.category if isinstance(lt, Elem) else None
         if op in ("=", "<>", "<", "<=", ">", ">="):
             pyop = {"=": "==", "<>": "!="}.get(op, op)
+            if cat == "REAL" and isinstance(lt, Elem) and lt.bits == 32:
+                return f"(not not ({a} {pyop} {b}))"     # numpy's bool_ -> a Python bool
             return f"({a} {pyop} {b})"
         if op in ("AND", "&", "OR", "XOR"):
             if lt is ELEMENTARY["BOOL"]:
@@ -588,7 +590,7 @@ class _Gen:
     def convert(self, c: str, s: Elem, d: Elem) -> str:
         sc, dc = s.category, d.category
         if dc == "BOOL":
-            return f"({c} != 0)" if sc not in ("BOOL", "STRING") else (c if sc == "BOOL" else f"(str_to_int({c}) != 0)")
+            return f"(not not ({c} != 0))" if sc not in ("BOOL", "STRING") else (c if sc == "BOOL" else f"(str_to_int({c}) != 0)")
         if dc in ("INT", "BIT"):
             if sc == "REAL":
                 return self.wrap(f"real_to_int({c})", d)

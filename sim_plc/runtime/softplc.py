@@ -134,9 +134,12 @@ class SoftPLC:
         lines.append(f"        NOW = k * {self.tick_ms}")
         for lv in self._located:
             if lv.direction == "input":
-                owner, attr = self._owner_attr(lv.path)
-                idx = list(self.instances).index(owner)
-                lines.append(f"        p{idx}.{attr} = IMG[{self._input_slots[lv.address]}]")
+                slot = self._input_slots[lv.address]
+                if "." in lv.path:
+                    owner, attr = self._owner_attr(lv.path)
+                    lines.append(f"        p{list(self.instances).index(owner)}.{attr} = IMG[{slot}]")
+                else:                                   # a located VAR_GLOBAL
+                    lines.append(f"        G.{lv.path.upper()} = IMG[{slot}]")
         by_task = sorted(self.model.tasks, key=lambda t: t.priority)
         any_prog = False
         for task in by_task:
@@ -182,7 +185,8 @@ class SoftPLC:
         """Seed the input image from the variables' initial values."""
         for lv in self._located:
             if lv.direction == "input":
-                self._image[self._input_slots[lv.address]] = self._resolve_path(lv.path).get()
+                b = self._resolve_path(lv.path)
+                self._image[self._input_slots[lv.address]] = coerce(b.get(), b.type)
 
     # ------------------------------------------------------------ clock
     @property
@@ -304,6 +308,8 @@ class SoftPLC:
 
             def set_input(value, slot=slot, t=t):
                 img[slot] = coerce(value, t)
+            if isinstance(t, Elem) and t.category == "REAL":
+                return _Binding(lambda slot=slot: float(img[slot]), set_input, t, lv.path)
             return _Binding(lambda slot=slot: img[slot], set_input, t, lv.path)
         return var
 
@@ -380,6 +386,9 @@ class SoftPLC:
         if isinstance(t, EnumT):
             plain = getter
             getter = (lambda plain=plain, t=t: t.values[plain()])
+        elif isinstance(t, Elem) and t.category == "REAL":
+            plain = getter                       # float32 values are exact as Python floats
+            getter = (lambda plain=plain: float(plain()))
         return _Binding(getter, setter, t, ref)
 
     # ------------------------------------------------------------ snapshots for tools

@@ -372,3 +372,29 @@ def test_array_index_out_of_range_faults():
     plc.scan()
     assert plc.fault is not None and "index 10 outside 0..9" in plc.fault.message
     assert plc.fault.line == 6
+
+
+def test_located_globals_and_real_reads_as_python_float():
+    src = """
+PROGRAM Main
+  VAR_EXTERNAL start : BOOL; level : REAL; lamp : BOOL; END_VAR
+  lamp := start AND level > 0.5;
+END_PROGRAM
+CONFIGURATION C
+  VAR_GLOBAL start AT %IX2.0 : BOOL; END_VAR
+  VAR_GLOBAL lamp AT %QX2.0 : BOOL; END_VAR
+  VAR_GLOBAL level : REAL := 0.75; END_VAR
+  RESOURCE R ON PLC
+    TASK t (INTERVAL := T#20ms, PRIORITY := 0);
+    PROGRAM p0 WITH t : Main;
+  END_RESOURCE
+END_CONFIGURATION
+"""
+    plc = SoftPLC.from_source(src, "glob.st")
+    assert plc.tick_ms == 20
+    plc.set("%IX2.0", True)
+    plc.scan()
+    assert plc.get("%QX2.0") is True and plc.get("lamp") is True
+    level = plc.get("level")
+    assert type(level) is float and level == 0.75
+    assert {r.address: r.path for r in plc.located()} == {"%IX2.0": "start", "%QX2.0": "lamp"}
