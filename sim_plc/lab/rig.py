@@ -7,6 +7,7 @@ scan times, nozzle positions and the plant's spray output per section.
 """
 from __future__ import annotations
 
+import math
 import random
 import re
 import tempfile
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_plc.plant.course import Course
+from sim_plc.plant.course import Course, validate_course
 from sim_plc.plant.params import ParamError, PlantParams
 from sim_plc.plant.sprayer import CLOSED, CLOSING, OPEN, SprayerPlant
 
@@ -88,7 +89,9 @@ class LabRig:
         names = ("optical_left", "optical_right", "height_left", "height_right", "pressure", "flow")
         self._ins = [(_port(plc, f"ai_{nm}")[1], nm) for nm in names]
         self._set_speed = _port(plc, "cmd_speed_mps")[1]
-        self.plant = SprayerPlant(params, Course((), 1.0), rng or random.Random(0), self.tick_s)
+        # the plant is integrated in steps of at most plant_step_s between two PLC scans
+        self._substeps = max(1, math.ceil(self.tick_s / params.plant_step_s - 1e-9))
+        self.plant = SprayerPlant(params, Course((), 1.0), rng or random.Random(0), self.tick_s / self._substeps)
         self._ticks = 0
         self.set("di_main_switch", True)
         self.set("di_estop_ok", True)
@@ -123,24 +126,20 @@ class LabRig:
         """Drive on an empty stretch (pump running) until things are steady."""
         length = self.params.speed_mps * seconds * 2 + 1.0
         self.plant.new_pass(Course((), length), rng)
-        self._run(round(seconds / self.tick_s), record=None)
+        self._drive(round(seconds / self.tick_s), None, math.inf, False)
 
     def run_pass(self, course: Course, rng: random.Random, *, wait_spray_stop: bool = True,
                  detail: bool = False) -> PassTrace:
         """Drive the course from x = 0 to its end (and until the spray stops, if asked)."""
+        # the PLC must see every target for at least one scan
+        validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
         plant = self.plant
         plant.new_pass(course, rng)
         rec: dict[str, list] = {"t": [], "x": [], "left": [], "right": [], "litres": [0.0]}
         if detail:
             rec.update(optical_left=[], valve_cmd_left=[], valve_open_left=[], pipe_bar_left=[])
-        end_x = course.length_m
-        limit = round((end_x / (self.params.speed_mps * 0.7) + MAX_RUN_ON_S) / self.tick_s)
-        steps = 0
-        while steps < limit:
-            self._run(1, rec)
-            steps += 1
-            if plant.x >= end_x and (not wait_spray_stop or self._quiet()):
-                break
+        limit = round((course.length_m / (self.params.speed_mps * 0.7) + MAX_RUN_ON_S) / self.tick_s)
+        self._drive(limit, rec, course.length_m, wait_spray_stop)
         return PassTrace(course, self.params.speed_mps, list(plant.latencies),
                          np.array(rec["t"]), np.array(rec["x"]),
                          {"left": np.array(rec["left"], dtype=np.int64),
@@ -149,35 +148,45 @@ class LabRig:
                          {k: np.array(v) for k, v in rec.items()
                           if k not in ("t", "x", "left", "right", "litres")})
 
+    def _drive(self, max_ticks: int, record: dict | None, end_x: float, wait_spray_stop: bool) -> None:
+        """Up to max_ticks PLC scans, the plant sub-stepped in between; stops once the
+        nozzles are past end_x (and, if asked, the spray has stopped and the valves shut)."""
+        plant, plc = self.plant, self.plc
+        outs, main, ins, set_speed = self._outs, self._main, self._ins, self._set_speed
+        sub = self._substeps
+        gnss_every = max(1, round(self.params.gnss_period_s / self.tick_s))
+        detail = record is not None and "optical_left" in record
+        n_sec = self.params.sections
+        if record is not None:
+            rt, rx, rl, rr, litres = record["t"], record["x"], record["left"], record["right"], record["litres"]
+        for _ in range(max_ticks):
+            cmds = [bool(g()) for g in outs]
+            mv = bool(main())
+            for _ in range(sub):
+                inp = plant.step(cmds, mv)
+                if record is not None:
+                    rt.append(plant.t)
+                    rx.append(plant.x)
+                    rl.append(plant.spray_left)
+                    rr.append(plant.spray_right)
+                    litres[0] += plant.total_flow_lps * plant.step_s
+                    if detail:
+                        record["optical_left"].append(inp.optical_left)
+                        record["valve_cmd_left"].append(sum(int(c) << k for k, c in enumerate(cmds[:n_sec])))
+                        record["valve_open_left"].append(sum(int(st == OPEN or st == CLOSING) << k
+                                                             for k, st in enumerate(plant.state[:n_sec])))
+                        record["pipe_bar_left"].append(plant.pipe_bar[:n_sec])
+            for setter, nm in ins:
+                setter(getattr(inp, nm))
+            if self._ticks % gnss_every == 0:
+                set_speed(plant.speed_mps)
+            self._ticks += 1
+            plc.scan(1)
+            if plc.fault is not None:
+                raise RuntimeError(f"the soft PLC faulted during the lab run: {plc.fault}")
+            if plant.x >= end_x and (not wait_spray_stop or self._quiet()):
+                break
+
     def _quiet(self) -> bool:
         plant = self.plant
         return plant.spray_left == 0 and plant.spray_right == 0 and all(s == CLOSED for s in plant.state)
-
-    def _run(self, n: int, record: dict | None) -> None:
-        plant, plc, tick = self.plant, self.plc, self.tick_s
-        outs, main, ins, set_speed = self._outs, self._main, self._ins, self._set_speed
-        gnss_every = max(1, round(self.params.gnss_period_s / tick))
-        inp = plant.inputs
-        detail = record is not None and "optical_left" in record
-        n_sec = self.params.sections
-        for _ in range(n):
-            cmds = [bool(g()) for g in outs]
-            inp = plant.step(tick, cmds, bool(main()))
-            for setter, nm in ins:
-                setter(getattr(inp, nm))
-            self._ticks += 1
-            if self._ticks % gnss_every == 1 or gnss_every == 1:
-                set_speed(plant.speed_mps)
-            plc.scan(1)
-            if record is not None:
-                record["t"].append(plant.t)
-                record["x"].append(plant.x)
-                record["left"].append(plant.spray_left)
-                record["right"].append(plant.spray_right)
-                record["litres"][0] += plant.total_flow_lps * tick
-                if detail:
-                    record["optical_left"].append(inp.optical_left)
-                    record["valve_cmd_left"].append(sum(int(c) << k for k, c in enumerate(cmds[:n_sec])))
-                    record["valve_open_left"].append(sum(int(s == OPEN or s == CLOSING) << k
-                                                         for k, s in enumerate(plant.state[:n_sec])))
-                    record["pipe_bar_left"].append(list(plant.pipe_bar[:n_sec]))

@@ -4,9 +4,9 @@ Units are SI as used across the project: m, s, m/s, bar, l, l/s. The defaults
 are calibrated so that the PLC program with look-ahead compensation off shows
 the delays of seed 001 (Khodabakhshian & Javadpour 2021), Tables 2-4:
 
-- start delay ~0.32 s = detection latency 0.265 + valve opening 0.04
+- start delay ~0.32 s = detection latency 0.275 + valve opening 0.04
   + pipe fill to the spray threshold ~0.01 + the PLC's scan;
-- stop delay ~0.57 s = detection latency 0.265 + valve closing 0.05
+- stop delay ~0.57 s = detection latency 0.275 + valve closing 0.05
   + residual pressure decay to the threshold 0.17 s * ln(1.85 / 0.43) = 0.25
   (seed 3.1.2: the cut-off itself is quick, the residual pressure between valve
   and nozzle makes the stop delay);
@@ -40,6 +40,8 @@ class PlantParams:
     speed_noise_tau_s: float = 0.5          # correlation time of the speed fluctuation (s)
     gnss_period_s: float = 0.1              # how often the PLC is told the speed (GNSS 10 Hz) (s)
 
+    plant_step_s: float = 0.001             # the plant's integration step, at most (s); between two
+                                            # PLC scans it takes as many steps as fit
     # --- geometry ---
     sensor_ahead_m: float = 1.0             # optical sensors ahead of the nozzles along travel (m)
     optical_height_m: float = 2.0           # height of the optical sensors' beams (m)
@@ -52,7 +54,7 @@ class PlantParams:
     optical_range_m: float = 3.0            # full scale; a sensor that sees nothing reads it
     height_range_m: float = 5.0             # height sensor full scale; reads 0 m on no canopy
     optical_noise_m: float = 0.005          # SD of the distance reading when a target is seen (m)
-    detect_latency_s: float = 0.265         # mean latency sensor + analog input + output relay (s)
+    detect_latency_s: float = 0.275         # mean latency sensor + analog input + output relay (s)
     detect_latency_sd_s: float = 0.13       # its SD between target passages (gamma distributed) (s)
 
     # --- solenoid valves (electrical + mechanical delay) ---
@@ -115,7 +117,7 @@ _NONNEGATIVE = (
     "sensor_ahead_m",
 )
 _POSITIVE = (
-    "speed_mps", "speed_noise_tau_s", "gnss_period_s", "optical_height_m", "section_band_m",
+    "speed_mps", "speed_noise_tau_s", "gnss_period_s", "plant_step_s", "optical_height_m", "section_band_m",
     "optical_range_m", "height_range_m", "regulator_pressure_bar", "pump_tau_s", "manifold_tau_s",
     "pipe_fill_tau_s", "pipe_drain_tau_s", "nozzle_flow_lps", "nozzle_ref_pressure_bar",
     "pressure_fs_bar", "flow_fs_lps", "flowmeter_tau_s",

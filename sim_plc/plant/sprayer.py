@@ -63,20 +63,20 @@ class _SideView:
 
 
 class SprayerPlant:
-    def __init__(self, params: PlantParams, course: Course, rng: random.Random, tick_s: float):
-        if tick_s <= 0:
-            raise ParamError(f"tick_s = {tick_s}: the scan interval must be > 0")
-        validate_course(course, params.speed_mps * (1 + 3 * params.speed_noise_rel), tick_s)
+    def __init__(self, params: PlantParams, course: Course, rng: random.Random, step_s: float):
+        if step_s <= 0:
+            raise ParamError(f"step_s = {step_s}: the plant's step must be > 0")
+        validate_course(course, params.speed_mps * (1 + 3 * params.speed_noise_rel), step_s)
         self.params = p = params
-        self.tick_s = tick_s
+        self.step_s = step_s
         self.n_sections = n = p.sections
         # constants of one scan (the step is hot: nothing is recomputed per scan)
-        self._phi = math.exp(-tick_s / p.speed_noise_tau_s)
+        self._phi = math.exp(-step_s / p.speed_noise_tau_s)
         self._speed_kick = p.speed_noise_rel * math.sqrt(1 - self._phi ** 2)
-        self._a_fill = 1 - math.exp(-tick_s / p.pipe_fill_tau_s)
-        self._a_manifold = 1 - math.exp(-tick_s / p.manifold_tau_s)
-        self._a_pump = 1 - math.exp(-tick_s / p.pump_tau_s)
-        self._a_meter = 1 - math.exp(-tick_s / p.flowmeter_tau_s)
+        self._a_fill = 1 - math.exp(-step_s / p.pipe_fill_tau_s)
+        self._a_manifold = 1 - math.exp(-step_s / p.manifold_tau_s)
+        self._a_pump = 1 - math.exp(-step_s / p.pump_tau_s)
+        self._a_meter = 1 - math.exp(-step_s / p.flowmeter_tau_s)
         self._q_ref = p.nozzle_flow_lps * p.nozzles_per_section
         self._inv_p_ref = 1.0 / p.nozzle_ref_pressure_bar
         self._p_on = p.spray_on_pressure_bar
@@ -99,7 +99,7 @@ class SprayerPlant:
 
     def new_pass(self, course: Course, rng: random.Random) -> None:
         """Back to x = 0 for a fresh pass with a fresh random draw; hydraulics carry on."""
-        validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
+        validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.step_s)
         p = self.params
         self.course = course
         self.rng = rng
@@ -126,10 +126,11 @@ class SprayerPlant:
             return volt_raw(d, p.optical_range_m), height
         return RAW_MAX, height
 
-    def step(self, dt: float, sections: list[bool], main_valve: bool) -> PlantInputs:
-        """Advance by dt (s) under the given PLC outputs; returns the PLC's next inputs."""
+    def step(self, sections: list[bool], main_valve: bool) -> PlantInputs:
+        """Advance one step (step_s) under the given PLC outputs; returns the PLC's inputs."""
         p = self.params
         rng = self.rng
+        dt = self.step_s
         t0 = self.t                       # the commands apply from the start of this step
         t = self.t = t0 + dt
         # motion: set speed with a correlated (Ornstein-Uhlenbeck) fluctuation

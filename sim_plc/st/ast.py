@@ -86,6 +86,7 @@ class Literal(Expr):
 @dataclass
 class Name(Expr):
     name: str = ""
+    qualifier: str | None = None   # Mode#AUTO -> name 'AUTO', qualifier 'Mode'
 
 
 @dataclass

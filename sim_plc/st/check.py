@@ -592,6 +592,18 @@ class _Checker:
 
     def name(self, e: A.Name, scope, expected, write: bool):
         key = e.name.upper()
+        if e.qualifier is not None:
+            et = self.types.get(e.qualifier.upper())
+            if not isinstance(et, EnumT):
+                self.err(e.span, f"{e.qualifier} is not an enumerated type")
+                return None
+            if key not in [x.upper() for x in et.values]:
+                self.err(e.span, f"{e.name} is not a value of {et.name}")
+                return None
+            if write:
+                self.err(e.span, f"enumeration value {e.qualifier}#{e.name} cannot be assigned")
+            e.sym = et
+            return et
         v = scope.get(key)
         if v is not None:
             if v.section == "VAR_EXTERNAL" and key in self.globals:

@@ -27,6 +27,57 @@ _TIME_UNITS = {"d": 86400000.0, "h": 3600000.0, "m": 60000.0, "s": 1000.0, "ms":
 _TIME_PART = re.compile(r"(\d+(?:\.\d+)?)(ms|us|ns|d|h|m|s)", re.IGNORECASE)
 
 
+_LITERAL_PREFIXES = {"T", "TIME", "LT", "LTIME", "D", "DATE", "TOD", "TIME_OF_DAY", "DT", "DATE_AND_TIME",
+                     "LDATE", "LTOD", "LDT", "BOOL", "SINT", "INT", "DINT", "LINT", "USINT", "UINT", "UDINT",
+                     "ULINT", "BYTE", "WORD", "DWORD", "LWORD", "REAL", "LREAL", "STRING", "WSTRING"}
+_ENUM_LITERAL = re.compile(r"(?<![A-Za-z0-9_#])([A-Za-z_][A-Za-z0-9_]*)#([A-Za-z_][A-Za-z0-9_]*)")
+_STRING_BRACKET = re.compile(r"(?i)\bW?STRING\s*(\[)\s*\d+\s*(\])")
+
+
+def _code_ranges(text: str) -> list[tuple[int, int]]:
+    """Character ranges outside comments and string literals."""
+    out, i, start, n = [], 0, 0, len(text)
+    while i < n:
+        two = text[i:i + 2]
+        if two == "(*":
+            end = text.find("*)", i + 2)
+            end = n if end < 0 else end + 2
+        elif two == "//":
+            end = text.find("\n", i)
+            end = n if end < 0 else end
+        elif text[i] in "'\"":
+            q, j = text[i], i + 1
+            while j < n and text[j] != q and text[j] != "\n":
+                j += 2 if text[j] == "$" else 1
+            end = min(j + 1, n)
+        else:
+            i += 1
+            continue
+        out.append((start, i))
+        start = i = end
+    out.append((start, n))
+    return out
+
+
+def _prepare(text: str) -> tuple[str, dict[int, tuple[str, int]]]:
+    """Rewrite, keeping every offset, what MatIEC accepts but the grammar does not:
+    STRING[n] -> STRING(n); Mode#AUTO -> 'AUTO' with its qualifier remembered by offset."""
+    chars = list(text)
+    qualified: dict[int, tuple[str, int]] = {}
+    for a, b in _code_ranges(text):
+        seg = text[a:b]
+        for m in _STRING_BRACKET.finditer(seg):
+            chars[a + m.start(1)] = "("
+            chars[a + m.start(2)] = ")"
+        for m in _ENUM_LITERAL.finditer(seg):
+            if m.group(1).upper() in _LITERAL_PREFIXES:
+                continue
+            for k in range(a + m.start(1), a + m.end(1) + 1):
+                chars[k] = " "
+            qualified[a + m.start(2)] = (m.group(1), a + m.start(1))
+    return "".join(chars), qualified
+
+
 class _Skip(Exception):
     """A construct that already produced a diagnostic: drop it and go on."""
 
@@ -34,7 +85,12 @@ class _Skip(Exception):
 class _Lowerer:
     def __init__(self, path: str, text: str):
         self.path = path
-        self.src = text.encode("utf-8")
+        self.original = text
+        prepared, qualified = _prepare(text)
+        self.src = prepared.encode("utf-8")
+        # qualifier offsets are characters; the tree gives bytes
+        to_byte = (lambda i: len(prepared[:i].encode("utf-8"))) if not prepared.isascii() else (lambda i: i)
+        self.qualified = {to_byte(k): v[0] for k, v in qualified.items()}
         self.diags: list[Diagnostic] = []
         self._reported: set[tuple[int, int]] = set()
 
@@ -107,7 +163,7 @@ class _Lowerer:
 
     # ------------------------------------------------------------ top level
     def lower_file(self, root: ts.Node) -> A.SourceFile:
-        sf = A.SourceFile(self.path, self.src.decode("utf-8", "replace"))
+        sf = A.SourceFile(self.path, self.original)
         self.scan_tree(root)
         for n in root.named_children:
             try:
@@ -433,7 +489,7 @@ class _Lowerer:
                 raise _Skip
             return self.expr(inner[0])
         if t == "identifier":
-            return A.Name(sp, name=self.text(n))
+            return A.Name(sp, name=self.text(n), qualifier=self.qualified.get(n.start_byte))
         if t == "binary_expression":
             op = self.field(n, "operator")
             return A.Binary(sp, op=self.text(op).upper(), left=self.expr(self.field(n, "left")),

@@ -398,3 +398,22 @@ END_CONFIGURATION
     level = plc.get("level")
     assert type(level) is float and level == 0.75
     assert {r.address: r.path for r in plc.located()} == {"%IX2.0": "start", "%QX2.0": "lamp"}
+
+
+def test_typed_enum_literals_and_string_length_as_matiec_writes_them():
+    src = """
+TYPE Mode : (OFF, AUTO, MANUAL); END_TYPE
+PROGRAM Main
+  VAR m : Mode := Mode#AUTO; s : STRING[20] := 'a#b (* not a comment *)'; hits : INT; END_VAR
+  IF m = Mode#AUTO THEN hits := hits + 1; m := Mode#MANUAL; END_IF;
+  CASE m OF Mode#MANUAL: hits := hits + 10; END_CASE;
+END_PROGRAM
+"""
+    plc = SoftPLC.from_source(src, "enum.st")
+    plc.scan()
+    assert plc.get("instance0.m") == "MANUAL" and plc.get("instance0.hits") == 11
+    assert plc.get("instance0.s") == "a#b (* not a comment *)"
+    from sim_plc.st import StError
+    with pytest.raises(StError) as exc:
+        SoftPLC.from_source(src.replace("m := Mode#MANUAL", "m := Mode#FAST"), "enum.st")
+    assert "enum.st:5:" in str(exc.value) and "FAST is not a value of Mode" in str(exc.value)
