@@ -9,8 +9,10 @@ BoundaryTracker, with the same result):
 - a column with n >= min_cells is occupied; a run of occupied columns is an
   object, and an empty column ends it;
 - inside a run, canopies that touch are split at a valley: where the slope
-  turns from negative to >= 0 while S is below valley_fraction of its maximum
-  since the piece began; the boundary is the window's centre, k - W//2;
+  turns from negative to >= 0 (at k, the two windows then straddle the
+  valley, so its bottom is column k - W) and the lowest S of the last W + 1
+  columns is below valley_fraction of the highest S since the piece began;
+  the next tree starts at column k - W;
 - a piece is a tree if the slope rose to slope_threshold between its first
   column and the column that closed it, and it is at least min_length_m long
   (posts and stray branches are not trees).
@@ -46,7 +48,7 @@ def detect_segments(n: np.ndarray, distance_m: np.ndarray, params: CanopyParams)
     n = np.asarray(n)
     if len(n) == 0:
         return []
-    w, half = params.window, params.window // 2
+    w = params.window
     s = moving_sum(n, w)
     sl = slope(s, w)
     occ = n >= params.min_cells
@@ -58,8 +60,8 @@ def detect_segments(n: np.ndarray, distance_m: np.ndarray, params: CanopyParams)
     for a, b in zip(starts, stops):
         begin = int(a)
         for k in np.flatnonzero(turn[a + 1:b + 1]) + a + 1:
-            c = int(k) - half
-            if c > begin and s[k] < params.valley_fraction * s[begin:k + 1].max():
+            c = int(k) - w
+            if c > begin and s[max(k - w, 0):k + 1].min() < params.valley_fraction * s[begin:k + 1].max():
                 if _accept(begin, c - 1, int(sl[begin:k].max()), distance_m, params):
                     out.append((begin, c - 1))
                 begin = c
@@ -105,10 +107,11 @@ class BoundaryTracker:
             if self.begin is None:
                 self._open(k, distance_m, s, sl)
             else:
-                c = k - w // 2
+                c = k - w
                 turned = self._prev_slope < 0 <= sl
                 self._runmax = max(self._runmax, s)
-                if turned and c > self.begin and s < p.valley_fraction * self._runmax:
+                low = min(int(self._ring_s[j % self._size]) for j in range(max(c, 0), k + 1)) if turned else 0
+                if turned and c > self.begin and low < p.valley_fraction * self._runmax:
                     d_prev = self._ring_d[(c - 1) % self._size]
                     self._close(c - 1, d_prev, out)
                     span = [j % self._size for j in range(c, k + 1)]

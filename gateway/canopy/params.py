@@ -20,7 +20,7 @@ class CanopyParams:
     slope_threshold: int = 60             # a tree must raise the slope (cells over W scans) this much
     min_cells: int = 3                    # a column with fewer occupied cells is empty
     min_length_m: float = 0.3             # shorter objects (posts, stray branches) are no trees
-    valley_fraction: float = 0.35         # touching canopies split where the moving sum dips below this share
+    valley_fraction: float = 0.5          # touching canopies split where the moving sum dips below this share
     # tree centre for the volume (seed II-D): from the trunk, else from earlier trees, else this
     trunk_band_m: tuple[float, float] = (0.15, 0.5)
     trunk_radius_m: float = 0.06

@@ -116,7 +116,7 @@ class StreamingCanopy:
     """Scan-by-scan pipeline with preallocated rings of plane columns.
 
     push() returns the trees whose end was just detected; the decision lags
-    the canopy end by one scan (the first empty column) or by W//2 + 1 scans
+    the canopy end by one scan (the first empty column) or by about W scans
     at a valley between touching canopies. A tree longer than `capacity`
     columns is measured on its last `capacity` columns only.
     """
