@@ -61,14 +61,34 @@ def test_spray_that_runs_on_into_the_next_target_is_bridged():
 
 def test_spray_in_a_gap_is_counted_and_breaks_on_a_target_are_counted():
     tg = [paper(1.0, 1.0)]
-    t = np.arange(1, 5001) * DT
+    t = np.arange(1, 6001) * DT
     x = t.copy()
-    on = ((t > 1.2) & (t < 1.5)) | ((t > 1.6) & (t < 2.3)) | ((t > 3.0) & (t < 3.2))
+    on = ((t > 1.2) & (t < 1.5)) | ((t > 1.6) & (t < 2.3)) | ((t > 4.0) & (t < 4.2))
     evs, spurious = measure_targets(t, x, on.astype(np.int64), tg, [1])
     assert spurious == 1
     assert evs[0].breaks == 1
     assert evs[0].start_delay_s == pytest.approx(0.2, abs=1.5 * DT)
     assert evs[0].stop_delay_s == pytest.approx(0.3, abs=1.5 * DT)
+
+
+def test_spray_that_starts_after_the_nozzle_left_the_paper_is_timed_but_a_miss():
+    tg = [paper(1.0), paper(4.0)]
+    t, x, m = trace(tg, 1.0, [0.8, 0.3], [1.0, 0.5], 7.0)   # 0.8 s late: the paper is 0.6 m
+    evs, spurious = measure_targets(t, x, m, tg, [1, 1])
+    assert spurious == 0
+    assert not evs[0].sprayed and evs[0].start_delay_s == pytest.approx(0.8, abs=DT)
+    assert evs[0].stop_delay_s == pytest.approx(1.0, abs=DT)
+    assert evs[1].sprayed and evs[1].start_delay_s == pytest.approx(0.3, abs=DT)
+
+
+def test_spray_that_leads_the_paper_belongs_to_it():
+    tg = [paper(1.0), paper(2.6), paper(4.2)]    # 1 m gaps: a window opens 0.5 m early
+    t, x, m = trace(tg, 1.0, [-0.3, 0.0, -0.45], [-0.2, 0.1, 0.0], 7.0)
+    evs, spurious = measure_targets(t, x, m, tg, [1, 1, 1])
+    assert spurious == 0
+    assert [round(e.start_lag_m, 2) for e in evs] == [-0.3, 0.0, -0.45]
+    assert [round(e.stop_lag_m, 2) for e in evs] == [-0.2, 0.1, 0.0]
+    assert all(e.sprayed for e in evs)
 
 
 def test_spray_still_on_at_the_end_is_not_a_stop():
@@ -97,17 +117,17 @@ def test_plant_with_fixed_delays_and_no_jitter_measures_them_to_one_scan():
     p = PlantParams(speed_noise_rel=0.0, optical_noise_m=0.0, detect_latency_sd_s=0.0,
                     valve_open_jitter_s=0.0, valve_close_jitter_s=0.0, pipe_drain_jitter_rel=0.0,
                     flow_noise_rel=0.0, speed_mps=5 / 3.6)
-    course = paper_course((1.0, 2.0))
+    course = paper_course((1.0, 2.0), sides=("left",))
     tick = 0.001
     plant = SprayerPlant(p, Course((), 50.0), random.Random(1), tick)
     for _ in range(2000):
-        plant.step(tick, [False] * 10, True)      # pump and manifold up
+        plant.step([False] * 10, True)      # pump and manifold up
     plant.new_pass(course, random.Random(2))
     ts, xs, ms = [], [], []
     cmd = [False] * 10
     while plant.x < course.length_m:
         cmd[2] = any(tg.x_start <= plant.x < tg.x_end for tg in course.targets)
-        plant.step(tick, cmd, True)
+        plant.step(cmd, True)
         ts.append(plant.t)
         xs.append(plant.x)
         ms.append(plant.spray_left)

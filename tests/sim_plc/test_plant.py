@@ -23,7 +23,7 @@ def quiet(**kw) -> PlantParams:
 
 def run(plant, seconds, sections, main=True):
     for _ in range(round(seconds / TICK)):
-        plant.step(TICK, sections, main)
+        plant.step(sections, main)
 
 
 def pressurised(params):
@@ -40,7 +40,7 @@ def test_valve_sprays_after_its_opening_delay_and_the_pipe_fill():
     t0 = plant.t
     first = None
     for _ in range(1000):
-        plant.step(TICK, cmd, True)
+        plant.step(cmd, True)
         if plant.spray_left & 0b100 and first is None:
             first = plant.t - t0
     pm = plant.manifold_bar
@@ -78,13 +78,13 @@ def test_spray_stops_when_the_residual_pressure_falls_below_the_threshold():
     cmd[0] = False
     t0 = plant.t
     while plant.spray_left & 1:
-        plant.step(TICK, cmd, True)
+        plant.step(cmd, True)
     expected = 0.08 + 0.16 * math.log(p0 / p.spray_on_pressure_bar)
     assert plant.t - t0 == pytest.approx(expected, abs=2 * TICK)
     # below the check valve's pressure the nozzle gives nothing at all
     while plant.pipe_bar[0] > p.check_valve_bar:
-        plant.step(TICK, cmd, True)
-    plant.step(TICK, cmd, True)
+        plant.step(cmd, True)
+    plant.step(cmd, True)
     assert plant.total_flow_lps == 0.0
 
 
@@ -126,7 +126,7 @@ def test_optical_and_height_sensors_see_a_target_ahead_of_the_nozzles():
     plant = SprayerPlant(p, Course((tg,), 6.0), random.Random(1), TICK)
     seen = []
     for _ in range(5000):
-        plant.step(TICK, [False] * 10, True)
+        plant.step([False] * 10, True)
         assert plant.inputs.optical_left == RAW_MAX
         if plant.inputs.optical_right != RAW_MAX:
             seen.append(plant.x)
@@ -145,10 +145,21 @@ def test_optical_beam_misses_a_target_above_or_below_it():
     plant = SprayerPlant(p, Course((tg,), 6.0), random.Random(1), TICK)
     heights = set()
     for _ in range(4000):
-        plant.step(TICK, [False] * 10, True)
+        plant.step([False] * 10, True)
         assert plant.inputs.optical_left == RAW_MAX
         heights.add(plant.inputs.height_left)
     assert max(heights) > 0        # the height sensor still sees it
+
+
+def test_each_target_passage_draws_its_own_latency_first():
+    p = PlantParams()
+    course = paper_course()
+    a = SprayerPlant(p, course, random.Random(5), TICK)
+    b = SprayerPlant(p, course, random.Random(5), TICK)
+    assert a.latencies == b.latencies and len(a.latencies) == len(course.targets)
+    assert len(set(a.latencies)) == len(a.latencies)
+    run(a, 1.0, [True] * 10)          # different draws afterwards do not change them
+    assert a.latencies == b.latencies
 
 
 def test_speed_noise_is_seeded_and_averages_to_the_set_speed():
@@ -158,7 +169,7 @@ def test_speed_noise_is_seeded_and_averages_to_the_set_speed():
     c = SprayerPlant(p, EMPTY, random.Random(8), TICK)
     for plant in (a, b, c):
         run(plant, 20.0, [False] * 10)
-    assert a.x == b.x and a.latency_s == b.latency_s
+    assert a.x == b.x
     assert a.x != c.x
     assert a.x / 20.0 == pytest.approx(5 / 3.6, rel=0.02)
 
@@ -220,7 +231,7 @@ def test_overlapping_targets_and_bad_sides_are_refused():
         SprayerPlant(p, Course((Target(1.0, 1.0, 1, 2, 1.5, "up"),), 5.0), random.Random(1), TICK)
     with pytest.raises(ParamError, match="gaps_m"):
         paper_course((0.5, -1.0))
-    with pytest.raises(ParamError, match="tick_s"):
+    with pytest.raises(ParamError, match="step_s"):
         SprayerPlant(p, EMPTY, random.Random(1), 0.0)
 
 
@@ -231,6 +242,8 @@ def test_paper_course_follows_the_seed():
     assert gaps == [0.5, 1.0, 1.5, 2.0]
     assert all(t.z_low == pytest.approx(1.85) and t.z_high == pytest.approx(2.15) for t in c.targets)
     assert c.length_m > c.targets[-1].x_end + 1.0
+    assert [t.side for t in c.targets] == ["left", "right", "left", "right", "left"]
+    assert {t.side for t in paper_course(sides=("right",)).targets} == {"right"}
 
 
 def test_replace_keeps_validation():
