@@ -50,7 +50,17 @@ def _cmd_run(args) -> int:
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    print(f"soft PLC running, tick {plc.tick_ms} ms, Modbus TCP on 127.0.0.1:{server.port}", flush=True)
+    s7 = None
+    if args.s7_port is not None:
+        from sim_plc.s7_server import S7PlcServer
+        try:
+            s7 = S7PlcServer(plc, port=args.s7_port).start()
+        except Exception as exc:            # snap7 reports a busy port as its own error type
+            server.stop()
+            print(f"error: cannot serve S7 on 127.0.0.1:{args.s7_port}: {exc}", file=sys.stderr)
+            return 1
+    extra = f", S7 (DB1002 = %MW, DB1004 = %MD) on 127.0.0.1:{s7.port}" if s7 else ""
+    print(f"soft PLC running, tick {plc.tick_ms} ms, Modbus TCP on 127.0.0.1:{server.port}{extra}", flush=True)
     deadline = time.monotonic() + args.seconds if args.seconds else None
     start = time.monotonic()
     reported = False
@@ -70,6 +80,8 @@ def _cmd_run(args) -> int:
         pass
     finally:
         server.stop()
+        if s7 is not None:
+            s7.stop()
     return 2 if plc.fault is not None else 0
 
 
@@ -83,6 +95,7 @@ def _register_run(sub) -> None:
     p = sub.add_parser("run", help="run ST files in real time and serve OpenPLC's Modbus TCP map")
     p.add_argument("files", nargs="+", metavar="FILE.st", help="FB library files and the main program file")
     p.add_argument("--port", type=int, default=502, help="TCP port on 127.0.0.1 (0: any free port)")
+    p.add_argument("--s7-port", type=int, default=None, help="also serve S7 (snap7) on this port, as OpenPLC does")
     p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     p.set_defaults(func=_cmd_run)
 
