@@ -7,7 +7,7 @@
 FUNCTION_BLOCK FB_Analog420
   VAR_INPUT
     raw : UINT;                    (* ADC counts *)
-    raw_at_20ma : REAL := 65535.0; (* counts read at 20 mA (OpenPLC: 65535 for 0-20 mA) *)
+    raw_at_20ma : REAL := 54612.5; (* counts read at 20 mA (16-bit ADC over 0-24 mA) *)
     lo : REAL := 0.0;              (* engineering value at 4 mA *)
     hi : REAL := 1.0;              (* engineering value at 20 mA *)
   END_VAR

@@ -24,6 +24,7 @@ FUNCTION_BLOCK FB_LookAhead
   END_VAR
   VAR CONSTANT
     QLEN : INT := 64;
+    EPS_M : LREAL := 0.0001;       (* float32 steps must not cost a whole scan *)
   END_VAR
   VAR
     odo : LREAL;                   (* odometer, m *)
@@ -78,8 +79,8 @@ FUNCTION_BLOCK FB_LookAhead
   END_IF;
 
   (* the sensed masks now under the opening and the closing look-points *)
-  x_on := odo - REAL_TO_LREAL(ahead - lead_on);
-  x_off := odo - REAL_TO_LREAL(ahead - lead_off);
+  x_on := odo - REAL_TO_LREAL(ahead - lead_on) + EPS_M;
+  x_off := odo - REAL_TO_LREAL(ahead - lead_off) + EPS_M;
   m_on := base;
   m_off := base;
   FOR i := 0 TO count - 1 DO

@@ -9,13 +9,12 @@ FUNCTION_BLOCK FB_ScanClock
     uptime_ms : UDINT;             (* time since the first call, ms *)
   END_VAR
   VAR CONSTANT
-    LAP : TIME := T#1h;            (* restart the TON before it saturates *)
-    LAP_MS : UDINT := 3600000;
+    LAP : TIME := T#10s;           (* restart the TON often: keeps ET small and exact as REAL *)
+    LAP_MS : UDINT := 10000;
   END_VAR
   VAR
     timer : TON;
-    prev_s : REAL;                 (* ET of the previous call, s *)
-    now_s : REAL;
+    prev_et : TIME;                (* ET of the previous call *)
     laps : UDINT;                  (* completed laps *)
     started : BOOL;
   END_VAR
@@ -24,20 +23,20 @@ FUNCTION_BLOCK FB_ScanClock
   IF NOT started THEN
     timer(IN := TRUE, PT := LAP);
     started := TRUE;
-    prev_s := 0.0;
+    prev_et := T#0ms;
     dt_s := 0.0;
     RETURN;
   END_IF;
   timer(IN := TRUE, PT := LAP);
-  now_s := TIME_TO_REAL(timer.ET);
-  dt_s := now_s - prev_s;
-  prev_s := now_s;
-  uptime_ms := laps * LAP_MS + REAL_TO_UDINT(now_s * 1000.0);
+  (* subtract as TIME (exact), convert only the small difference *)
+  dt_s := TIME_TO_REAL(timer.ET - prev_et);
+  prev_et := timer.ET;
+  uptime_ms := laps * LAP_MS + REAL_TO_UDINT(TIME_TO_REAL(timer.ET) * 1000.0);
   (* at the end of a lap restart the TON; ET counts again from this scan *)
   IF timer.Q THEN
     timer(IN := FALSE);
     timer(IN := TRUE, PT := LAP);
     laps := laps + 1;
-    prev_s := 0.0;
+    prev_et := T#0ms;
   END_IF;
 END_FUNCTION_BLOCK

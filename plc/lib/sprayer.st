@@ -24,7 +24,7 @@ FUNCTION_BLOCK FB_Sprayer
     optical_right_raw : UINT;
     height_left_raw : UINT;        (* 0-10 V = 0-5 m canopy height, ADC counts *)
     height_right_raw : UINT;
-    raw_at_20ma : REAL := 65535.0; (* ADC counts at 20 mA *)
+    raw_at_20ma : REAL := 54612.5; (* ADC counts at 20 mA (16-bit over 0-24 mA) *)
     raw_at_10v : REAL := 65535.0;  (* ADC counts at 10 V *)
     cmd_mode : INT;                (* HMI: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
     cmd_source : INT;              (* 0 AUTO (LiDAR when fresh), 1 OPTICAL only *)
@@ -134,6 +134,7 @@ FUNCTION_BLOCK FB_Sprayer
     flow_log : FB_FlowLog;
     step_s : REAL;                 (* this scan's time step, s *)
     speed : REAL;
+    prev_speed : REAL;             (* speed read in the previous scan, m/s *)
     dist : REAL;
     lead_on : REAL;
     lead_off : REAL;
@@ -183,7 +184,9 @@ FUNCTION_BLOCK FB_Sprayer
     speed := 0.0;
     alarms := alarms OR ALM_SPEED_INVALID;
   END_IF;
-  dist := speed * step_s;
+  (* the distance since the previous scan was covered at the speed read then *)
+  dist := prev_speed * step_s;
+  prev_speed := speed;
   slow := speed < MIN_SPEED_MPS;
 
   (* --- supervision ---------------------------------------------------- *)

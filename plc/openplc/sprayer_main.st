@@ -92,6 +92,8 @@ PROGRAM sprayer_main
   END_VAR
   VAR CONSTANT
     PROGRAM_VERSION : UINT := 16#0100;
+    ADC_AT_20MA : REAL := 54612.5;        (* 16-bit current input, 0-24 mA range: room to see NE43 faults above 21 mA *)
+    ADC_AT_10V : REAL := 65535.0;         (* 16-bit voltage input, 0-10 V range *)
   END_VAR
   VAR
     sprayer : FB_Sprayer;
@@ -120,6 +122,7 @@ PROGRAM sprayer_main
           pressure_raw := ai_pressure, flow_raw := ai_flow,
           optical_left_raw := ai_optical_left, optical_right_raw := ai_optical_right,
           height_left_raw := ai_height_left, height_right_raw := ai_height_right,
+          raw_at_20ma := ADC_AT_20MA, raw_at_10v := ADC_AT_10V,
           cmd_mode := cmd_mode, cmd_source := cmd_source, cmd_compensate := cmd_compensate,
           gw_heartbeat := gw_heartbeat, speed_mps := cmd_speed_mps,
           lidar_mask_left := lidar_mask_left, lidar_mask_right := lidar_mask_right,

@@ -1,0 +1,385 @@
+"""ST -> Siemens SCL external sources for the S7-1200 (TIA Portal).
+
+The portable blocks are printed from the soft PLC's AST with the SCL
+spellings TIA expects: local names as #name, block and type names quoted,
+IEC timers as TON_TIME/TOF_TIME/TP_TIME multi-instances, formal parameter
+names on the standard functions, FUNCTION locals as VAR_TEMP, array type
+aliases inlined (a TIA PLC data type must be a STRUCT), and TIME_TO_REAL
+rewritten: MatIEC gives seconds, TIA's TIME_TO_DINT gives milliseconds.
+
+The OpenPLC PROGRAM becomes a FUNCTION_BLOCK of the same name whose located
+variables are replaced by the S7 addresses of the exchange map (I/O and the
+exchange DBs), called from a program-cycle OB. Every block is generated
+non-optimized so python-snap7 can address the DBs by offset.
+"""
+from __future__ import annotations
+
+from sim_plc.st import ast
+from sprayer.plcbuild.exchange_map import ADDRESS_RE, S7_ANALOG_BASE, S7_DB, S7_SIZE
+
+TIMERS = {"TON": "TON_TIME", "TOF": "TOF_TIME", "TP": "TP_TIME"}
+# formal parameter names of the standard functions in TIA's SCL
+FORMALS = {
+    "LIMIT": ("MN", "IN", "MX"), "MIN": ("IN1", "IN2"), "MAX": ("IN1", "IN2"),
+    "SEL": ("G", "IN0", "IN1"), "SHL": ("IN", "N"), "SHR": ("IN", "N"),
+    "ROL": ("IN", "N"), "ROR": ("IN", "N"),
+}
+PRECEDENCE = {"OR": 1, "XOR": 2, "AND": 3, "&": 3, "=": 4, "<>": 4, "<": 5, "<=": 5, ">": 5, ">=": 5,
+              "+": 6, "-": 6, "*": 7, "/": 7, "MOD": 7, "**": 9}
+UNARY_PRECEDENCE = 8
+HEADER = "{ S7_Optimized_Access := 'FALSE' }\nVERSION : 0.1"
+# constants of the OpenPLC wrapper that take another value on the S7-1200:
+# its analog inputs read 27648 at 20 mA (over-range to 23.5 mA) and at 10 V
+TARGET_CONSTANTS = {"ADC_AT_20MA": "27648.0", "ADC_AT_10V": "27648.0"}
+
+
+class SclError(ValueError):
+    pass
+
+
+def quote(name: str) -> str:
+    return f'"{name}"'
+
+
+class Context:
+    """Names visible in one POU and how each is spelled in SCL."""
+
+    def __init__(self, pou: ast.Pou, user_types: set[str], user_pous: set[str], located: dict[str, str]):
+        self.pou = pou
+        self.user_types = user_types
+        self.user_pous = user_pous
+        self.locals = {d.name.lower() for b in pou.blocks for d in b.decls if not d.address}
+        self.located = located              # name (lower) -> S7 address expression
+        if pou.kind == "FUNCTION":
+            self.locals.add(pou.name.lower())
+
+    def name(self, n: str) -> str:
+        low = n.lower()
+        if low in self.located:
+            return self.located[low]
+        if low in self.locals:
+            return "#" + n
+        return n
+
+
+class Printer:
+    def __init__(self, files):
+        self.types = {t.name.lower(): t for f in files for t in f.types}
+        self.pous = {p.name.lower(): p for f in files for p in f.pous}
+        self.texts = {f.path: f.text for f in files}
+
+    # ---------------------------------------------------------------- types
+    def type_ref(self, t: ast.TypeRef) -> str:
+        if isinstance(t, ast.ElementaryTypeRef):
+            return f"{t.name}[{t.length}]" if t.length else t.name
+        if isinstance(t, ast.NamedTypeRef):
+            low = t.name.lower()
+            if t.name.upper() in TIMERS:
+                return TIMERS[t.name.upper()]
+            alias = self.types.get(low)
+            if alias is not None and not isinstance(alias.type, ast.StructTypeRef):
+                return self.type_ref(alias.type)          # TIA data types are STRUCTs only
+            if alias is not None or low in self.pous:
+                return quote(t.name)
+            return t.name                                  # standard FB: R_TRIG, CTU ...
+        if isinstance(t, ast.ArrayTypeRef):
+            dims = ", ".join(f"{self.expr(lo, None)}..{self.expr(hi, None)}" for lo, hi in t.ranges)
+            return f"Array[{dims}] of {self.type_ref(t.element)}"
+        if isinstance(t, ast.StructTypeRef):
+            fields = "".join(f"      {self.decl(d, None)}\n" for d in t.fields)
+            return f"Struct\n{fields}   END_STRUCT"
+        raise SclError(f"{t.span}: no SCL form for this type")
+
+    def decl(self, d: ast.VarDecl, ctx: Context | None) -> str:
+        s = f"{d.name} : {self.type_ref(d.type)}"
+        if d.name.upper() in TARGET_CONSTANTS and ctx is not None and ctx.pou.kind == "PROGRAM":
+            s += f" := {TARGET_CONSTANTS[d.name.upper()]}"
+        elif d.init is not None:
+            s += f" := {self.init(d.init, ctx)}"
+        s += ";"
+        if d.comment:
+            s += f"   // {d.comment.strip()}"
+        return s
+
+    def init(self, e, ctx) -> str:
+        if isinstance(e, ast.ArrayInit):
+            parts = [f"{n}({self.expr(v, ctx)})" if n else self.expr(v, ctx) for n, v in e.items]
+            return "[" + ", ".join(parts) + "]"
+        if isinstance(e, ast.StructInit):
+            return "(" + ", ".join(f"{k} := {self.init(v, ctx)}" for k, v in e.fields) + ")"
+        return self.expr(e, ctx)
+
+    # ---------------------------------------------------------------- expressions
+    def literal(self, e: ast.Literal) -> str:
+        if e.kind == "bool":
+            return "TRUE" if e.value else "FALSE"
+        if e.kind == "time":
+            return f"T#{int(e.value)}ms"
+        if e.kind == "string":
+            return "'" + str(e.value).replace("'", "$'") + "'"
+        if e.kind == "real":
+            text = e.text.split("#")[-1] if e.text else repr(float(e.value))
+            return f"{e.type_prefix}#{text}" if e.type_prefix else text
+        # integers: keep the source radix; a bit-string prefix needs a radix in TIA
+        text = e.text.split("#", 1)[1] if e.type_prefix and "#" in e.text else (e.text or str(e.value))
+        if e.type_prefix and e.type_prefix.upper() in ("BYTE", "WORD", "DWORD", "LWORD"):
+            return f"{e.type_prefix.upper()}#16#{int(e.value):X}"
+        return f"{e.type_prefix}#{text}" if e.type_prefix else text
+
+    def expr(self, e: ast.Expr, ctx: Context | None, parent: int = 0) -> str:
+        if isinstance(e, ast.Literal):
+            return self.literal(e)
+        if isinstance(e, ast.Name):
+            return ctx.name(e.name) if ctx else e.name
+        if isinstance(e, ast.Member):
+            return f"{self.expr(e.obj, ctx, 10)}.{e.member}"
+        if isinstance(e, ast.Index):
+            return f"{self.expr(e.obj, ctx, 10)}[{', '.join(self.expr(i, ctx) for i in e.indices)}]"
+        if isinstance(e, ast.Unary):
+            op = "NOT " if e.op.upper() == "NOT" else e.op
+            s = op + self.expr(e.operand, ctx, UNARY_PRECEDENCE)
+            return f"({s})" if parent > UNARY_PRECEDENCE else s
+        if isinstance(e, ast.Binary):
+            p = PRECEDENCE[e.op.upper()]
+            right_p = p + 1 if e.op.upper() != "**" else p
+            s = f"{self.expr(e.left, ctx, p)} {e.op.upper()} {self.expr(e.right, ctx, right_p)}"
+            return f"({s})" if parent > p else s
+        if isinstance(e, ast.Call):
+            return self.call(e, ctx)
+        raise SclError(f"{e.span}: no SCL form for this expression")
+
+    def call(self, c: ast.Call, ctx: Context) -> str:
+        upper = c.name.upper()
+        if upper == "TIME_TO_REAL" or upper == "TIME_TO_LREAL":
+            # MatIEC: seconds with fraction; TIA: TIME_TO_DINT is milliseconds
+            target = upper.split("_TO_")[1]
+            return f"(DINT_TO_{target}(TIME_TO_DINT({self.expr(c.args[0].value, ctx)})) / 1000.0)"
+        if upper == "EXPT" and len(c.args) == 2:
+            return f"({self.expr(c.args[0].value, ctx, 9)} ** {self.expr(c.args[1].value, ctx, 9)})"
+        args = []
+        formals = FORMALS.get(upper)
+        for i, a in enumerate(c.args):
+            name = a.name or (formals[i] if formals and i < len(formals) else None)
+            arrow = " => " if a.output else " := "
+            args.append(f"{name}{arrow}{self.expr(a.value, ctx)}" if name else self.expr(a.value, ctx))
+        low = c.name.lower()
+        if low in self.pous and self.pous[low].kind == "FUNCTION":
+            callee = quote(c.name)
+        else:
+            callee = ctx.name(c.name) if ctx else c.name
+        return f"{callee}({', '.join(args)})"
+
+    # ---------------------------------------------------------------- statements
+    def stmts(self, body: list[ast.Stmt], ctx: Context, ind: str) -> list[str]:
+        out = []
+        for s in body:
+            out.extend(self.stmt(s, ctx, ind))
+        return out
+
+    def stmt(self, s: ast.Stmt, ctx: Context, ind: str) -> list[str]:
+        inner = ind + "  "
+        if isinstance(s, ast.Assign):
+            return [f"{ind}{self.expr(s.target, ctx)} := {self.expr(s.value, ctx)};"]
+        if isinstance(s, ast.CallStmt):
+            return [f"{ind}{self.call(s.call, ctx)};"]
+        if isinstance(s, ast.If):
+            out = []
+            for i, (cond, body) in enumerate(s.branches):
+                out.append(f"{ind}{'IF' if i == 0 else 'ELSIF'} {self.expr(cond, ctx)} THEN")
+                out += self.stmts(body, ctx, inner)
+            if s.else_body:
+                out.append(f"{ind}ELSE")
+                out += self.stmts(s.else_body, ctx, inner)
+            return out + [f"{ind}END_IF;"]
+        if isinstance(s, ast.Case):
+            out = [f"{ind}CASE {self.expr(s.subject, ctx)} OF"]
+            for cl in s.clauses:
+                labels = ", ".join(f"{self.expr(l.low, ctx)}..{self.expr(l.high, ctx)}" if isinstance(l, ast.CaseRange)
+                                   else self.expr(l, ctx) for l in cl.labels)
+                out.append(f"{inner}{labels}:")
+                out += self.stmts(cl.body, ctx, inner + "  ")
+            if s.else_body:
+                out.append(f"{inner}ELSE")
+                out += self.stmts(s.else_body, ctx, inner + "  ")
+            return out + [f"{ind}END_CASE;"]
+        if isinstance(s, ast.For):
+            by = f" BY {self.expr(s.step, ctx)}" if s.step is not None else ""
+            head = f"{ind}FOR {ctx.name(s.var)} := {self.expr(s.start, ctx)} TO {self.expr(s.end, ctx)}{by} DO"
+            return [head, *self.stmts(s.body, ctx, inner), f"{ind}END_FOR;"]
+        if isinstance(s, ast.While):
+            return [f"{ind}WHILE {self.expr(s.cond, ctx)} DO", *self.stmts(s.body, ctx, inner), f"{ind}END_WHILE;"]
+        if isinstance(s, ast.Repeat):
+            return [f"{ind}REPEAT", *self.stmts(s.body, ctx, inner), f"{ind}UNTIL {self.expr(s.cond, ctx)}", f"{ind}END_REPEAT;"]
+        if isinstance(s, ast.Exit):
+            return [f"{ind}EXIT;"]
+        if isinstance(s, ast.Return):
+            return [f"{ind}RETURN;"]
+        raise SclError(f"{s.span}: no SCL form for this statement")
+
+    # ---------------------------------------------------------------- blocks
+    def leading_comment(self, pou: ast.Pou) -> list[str]:
+        text = self.texts.get(pou.span.file, "")[: pou.span.start].rstrip()
+        if not text.endswith("*)"):
+            return []
+        start = text.rfind("(*")
+        body = text[start + 2: -2].strip().splitlines()
+        return [f"// {line.strip()}".rstrip() for line in body]
+
+    def pou(self, pou: ast.Pou, located: dict[str, str] | None = None) -> str:
+        ctx = Context(pou, set(self.types), set(self.pous), located or {})
+        kind = "FUNCTION_BLOCK" if pou.kind == "PROGRAM" else pou.kind
+        head = f"{kind} {quote(pou.name)}"
+        if pou.kind == "FUNCTION":
+            head += f" : {self.type_ref(pou.return_type)}"
+        out = [head, "TITLE = " + pou.name, HEADER, *self.leading_comment(pou)]
+        for b in pou.blocks:
+            decls = [d for d in b.decls if not d.address]
+            if not decls:
+                continue
+            kind_kw = b.kind
+            if pou.kind == "FUNCTION" and b.kind == "VAR":
+                kind_kw = "VAR_TEMP"                     # an FC has no static memory
+            if b.constant:
+                kind_kw = "VAR CONSTANT"
+            elif b.retain:
+                kind_kw += " RETAIN"
+            out.append(f"   {kind_kw}")
+            out += [f"      {self.decl(d, ctx)}" for d in decls]
+            out.append("   END_VAR")
+        out.append("")
+        out.append("BEGIN")
+        out += self.stmts(pou.body, ctx, "  ")
+        out.append(f"END_{kind}")
+        return "\n".join(out) + "\n"
+
+    def udt(self, t: ast.TypeDecl) -> str:
+        if not isinstance(t.type, ast.StructTypeRef):
+            raise SclError(f"{t.span}: only STRUCT types become TIA data types")
+        fields = "".join(f"      {self.decl(d, None)}\n" for d in t.type.fields)
+        return f"TYPE {quote(t.name)}\nVERSION : 0.1\n   STRUCT\n{fields}   END_STRUCT;\n\nEND_TYPE\n"
+
+
+def dependency_order(pous: dict[str, ast.Pou]) -> list[ast.Pou]:
+    """Callees before callers: TIA compiles a source top to bottom."""
+    uses: dict[str, set[str]] = {}
+    for name, p in pous.items():
+        refs = set()
+        for b in p.blocks:
+            for d in b.decls:
+                for t in walk_types(d.type):
+                    if t.lower() in pous:
+                        refs.add(t.lower())
+        for call in walk_calls(p.body):
+            if call.lower() in pous:
+                refs.add(call.lower())
+        refs.discard(name)
+        uses[name] = refs
+    order, done = [], set()
+
+    def visit(n, stack=()):
+        if n in done:
+            return
+        if n in stack:
+            raise SclError(f"recursive use of {n}")
+        for m in sorted(uses[n]):
+            visit(m, stack + (n,))
+        done.add(n)
+        order.append(pous[n])
+    for n in sorted(pous):
+        visit(n)
+    return order
+
+
+def walk_types(t):
+    if isinstance(t, ast.NamedTypeRef):
+        yield t.name
+    elif isinstance(t, ast.ArrayTypeRef):
+        yield from walk_types(t.element)
+    elif isinstance(t, ast.StructTypeRef):
+        for d in t.fields:
+            yield from walk_types(d.type)
+
+
+# filled in by the semantic pass: they point into the symbol tables, not down the tree
+SEMANTIC_FIELDS = {"ty", "rtype", "sym", "span"}
+
+
+def walk_calls(obj):
+    """Names of every call in a statement tree."""
+    if isinstance(obj, ast.Call):
+        yield obj.name
+    if isinstance(obj, (list, tuple)):
+        for x in obj:
+            yield from walk_calls(x)
+    elif hasattr(obj, "__dataclass_fields__"):
+        for f in obj.__dataclass_fields__:
+            if f not in SEMANTIC_FIELDS:
+                yield from walk_calls(getattr(obj, f))
+
+
+def s7_reference(address: str, name: str, iec_type: str) -> str:
+    """How the translated PROGRAM reaches a located variable on the S7-1200."""
+    m = ADDRESS_RE.match(address)
+    area, size, num, bit = m.group(1), m.group(2), int(m.group(3)), m.group(4)
+    if size == "X":
+        return f"%{area}{num}.{bit}"
+    if size == "W" and area in "IQ":
+        word = f"%{area}W{S7_ANALOG_BASE + 2 * num}"
+        return f"WORD_TO_{iec_type}({word})" if area == "I" and iec_type != "WORD" else word
+    return f'"{db_name(size)}".{name}'
+
+
+def db_name(size: str) -> str:
+    return {"W": "EX_MW", "D": "EX_MD", "L": "EX_ML"}[size]
+
+
+def exchange_dbs(program: ast.Pou, printer: Printer) -> str:
+    """The exchange DBs: one per memory area, fields at the OpenPLC slot offsets, gaps reserved."""
+    by_size: dict[str, dict[int, ast.VarDecl]] = {"W": {}, "D": {}, "L": {}}
+    for b in program.blocks:
+        for d in b.decls:
+            m = ADDRESS_RE.match(d.address or "")
+            if m and m.group(1) == "M":
+                by_size[m.group(2)][int(m.group(3))] = d
+    filler = {"W": "Word", "D": "DWord", "L": "LWord"}
+    out = []
+    for size, slots in by_size.items():
+        if not slots:
+            continue
+        fields = []
+        for n in range(max(slots) + 1):
+            d = slots.get(n)
+            offset = S7_SIZE[size] * n
+            if d is None:
+                fields.append(f"      reserve_{n} : {filler[size]};   // offset {offset}: unused slot")
+            else:
+                fields.append(f"      {d.name} : {printer.type_ref(d.type)};   // offset {offset}, %M{size}{n}: "
+                              f"{(d.comment or '').strip()}")
+        out.append(f'DATA_BLOCK "{db_name(size)}"\nTITLE = DB{S7_DB[size]} exchange area %M{size}\n{HEADER}\n'
+                   f"   STRUCT\n" + "\n".join(fields) + "\n   END_STRUCT;\n\nBEGIN\n\nEND_DATA_BLOCK\n")
+    return "\n".join(out)
+
+
+def generate(files) -> dict[str, str]:
+    """The S7-1200 sources: {file name: text}."""
+    printer = Printer(files)
+    programs = [p for p in printer.pous.values() if p.kind == "PROGRAM"]
+    if len(programs) != 1:
+        raise SclError(f"expected one PROGRAM, found {len(programs)}")
+    program = programs[0]
+    located = {d.name.lower(): s7_reference(d.address, d.name, printer.type_ref(d.type))
+               for b in program.blocks for d in b.decls if d.address}
+    udts = [t for t in printer.types.values() if isinstance(t.type, ast.StructTypeRef)]
+    blocks = [p for p in dependency_order(printer.pous) if p.kind != "PROGRAM"]
+    body = printer.pou(program, located)
+    instance = f'DATA_BLOCK "i{program.name}"\n{HEADER}\n{quote(program.name)}\n\nBEGIN\n\nEND_DATA_BLOCK\n'
+    ob = (f'ORGANIZATION_BLOCK "Main"\nTITLE = Program cycle: the sprayer\n{{ S7_Optimized_Access := \'TRUE\' }}\n'
+          f'VERSION : 0.1\n\nBEGIN\n  "i{program.name}"();\nEND_ORGANIZATION_BLOCK\n')
+    return {
+        "01_types.udt": "\n".join(printer.udt(t) for t in sorted(udts, key=lambda t: t.name.lower())),
+        "02_blocks.scl": "\n".join(printer.pou(p) for p in blocks),
+        "03_exchange.db": exchange_dbs(program, printer),
+        "04_program.scl": body,
+        "05_instance.db": instance,
+        "06_main_ob.scl": ob,
+    }

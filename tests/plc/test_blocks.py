@@ -1,0 +1,146 @@
+"""Each portable function block of plc/lib on its own, in the soft PLC."""
+import math
+
+import pytest
+
+from rig import LIB, ma_raw
+from sim_plc.runtime import SoftPLC
+
+
+def harness(tmp_path, decls: str, body: str, interval: str = "T#10ms") -> SoftPLC:
+    src = f"""
+PROGRAM t
+  VAR
+{decls}
+  END_VAR
+{body}
+END_PROGRAM
+CONFIGURATION c
+  RESOURCE r ON PLC
+    TASK k(INTERVAL := {interval}, PRIORITY := 0);
+    PROGRAM p0 WITH k : t;
+  END_RESOURCE
+END_CONFIGURATION
+"""
+    f = tmp_path / "harness.st"
+    f.write_text(src)
+    return SoftPLC.from_files([*LIB, f])
+
+
+@pytest.mark.parametrize("ma, fault", [(3.5, True), (3.7, False), (4.0, False), (20.0, False), (20.9, False), (21.2, True)])
+def test_analog_4_20_ne43_fault_window(tmp_path, ma, fault):
+    plc = harness(tmp_path, "a : FB_Analog420; raw : UINT;", "a(raw := raw, lo := 0.0, hi := 10.0);")
+    plc.set("p0.raw", ma_raw(ma))
+    plc.scan(1)
+    assert bool(plc.get("p0.a.fault")) is fault
+    if not fault:
+        assert math.isclose(plc.get("p0.a.value"), min(10.0, max(0.0, (ma - 4.0) / 16.0 * 10.0)), abs_tol=1e-3)
+
+
+def test_analog_4_20_holds_last_good_value_on_fault(tmp_path):
+    plc = harness(tmp_path, "a : FB_Analog420; raw : UINT;", "a(raw := raw, lo := 0.0, hi := 10.0);")
+    plc.set("p0.raw", ma_raw(12.0))
+    plc.scan(1)
+    plc.set("p0.raw", 0)
+    plc.scan(1)
+    assert plc.get("p0.a.fault") and math.isclose(plc.get("p0.a.value"), 5.0, abs_tol=1e-3)
+
+
+def test_lookahead_shifts_by_distance_not_time(tmp_path):
+    plc = harness(tmp_path, "q : FB_LookAhead; m : WORD; d : REAL;",
+                  "q(mask_in := m, dist_m := d, ahead_m := 1.0, lead_on_m := 0.0, lead_off_m := 0.0);")
+    plc.set("p0.m", 0b101)
+    plc.set("p0.d", 0.0)
+    plc.scan(50)                          # standing still: nothing reaches the nozzles
+    assert plc.get("p0.q.mask_out") == 0
+    plc.set("p0.d", 0.1)
+    plc.scan(9)                           # 0.9 m travelled
+    assert plc.get("p0.q.mask_out") == 0
+    plc.scan(1)                           # 1.0 m
+    assert plc.get("p0.q.mask_out") == 0b101
+    plc.set("p0.m", 0)
+    plc.set("p0.d", 0.02)                 # slower: the release still comes after 1.0 m
+    plc.scan(49)
+    assert plc.get("p0.q.mask_out") == 0b101
+    plc.scan(3)                           # within one scan of the 1.0 m (float32 steps)
+    assert plc.get("p0.q.mask_out") == 0
+
+
+def test_lookahead_lead_longer_than_the_sensor_offset_is_limited(tmp_path):
+    plc = harness(tmp_path, "q : FB_LookAhead; m : WORD;",
+                  "q(mask_in := m, dist_m := 0.1, ahead_m := 0.5, lead_on_m := 0.8, lead_off_m := 0.0);")
+    plc.set("p0.m", 1)
+    plc.scan(1)
+    assert plc.get("p0.q.lead_limited") and plc.get("p0.q.mask_out") == 1
+
+
+def test_lookahead_queue_overflow_keeps_the_final_state(tmp_path):
+    plc = harness(tmp_path, "q : FB_LookAhead; m : WORD;",
+                  "q(mask_in := m, dist_m := 0.001, ahead_m := 5.0, lead_on_m := 0.0, lead_off_m := 0.0);")
+    for i in range(100):                  # 100 changes within 0.1 m: more than the 64-entry queue
+        plc.set("p0.m", i % 2)
+        plc.scan(1)
+    plc.set("p0.m", 1)
+    plc.scan(1)
+    assert plc.get("p0.q.overflow")
+    plc.scan(5100)                        # past the 5 m offset
+    assert plc.get("p0.q.mask_out") == 1
+
+
+def test_pressure_guard_debounce_and_settle(tmp_path):
+    plc = harness(tmp_path, "g : FB_PressureGuard; p : REAL;", "g(pressure_bar := p, sensor_fault := FALSE);")
+    plc.set("p0.p", 2.0)
+    plc.advance(0.49)
+    assert not plc.get("p0.g.ok"), "ok only after the settle time"
+    plc.advance(0.03)
+    assert plc.get("p0.g.ok")
+    plc.set("p0.p", 1.4)
+    plc.advance(0.19)
+    assert plc.get("p0.g.ok")
+    plc.advance(0.03)
+    assert not plc.get("p0.g.ok")
+
+
+def test_heartbeat_goes_stale_after_300_ms_without_change(tmp_path):
+    plc = harness(tmp_path, "h : FB_Heartbeat; c : UINT;", "h(counter := c);")
+    plc.scan(5)
+    assert not plc.get("p0.h.fresh")
+    plc.set("p0.c", 1)
+    plc.scan(1)
+    assert plc.get("p0.h.fresh")
+    plc.advance(0.28)
+    assert plc.get("p0.h.fresh")
+    plc.advance(0.04)
+    assert not plc.get("p0.h.fresh")
+
+
+def test_height_mask_follows_tree_height(tmp_path):
+    plc = harness(tmp_path, "m : WORD; h : REAL;",
+                  "m := FC_HeightMask(height_m := h, n_sections := 5, base_m := 0.5, pitch_m := 0.6, overlap_m := 0.1);")
+    for h, want in [(0.0, 0), (0.55, 0), (0.65, 0b1), (2.0, 0b111), (3.05, 0b11111), (9.0, 0b11111)]:
+        plc.set("p0.h", h)
+        plc.scan(1)
+        assert plc.get("p0.m") == want, h
+
+
+def test_scan_clock_measures_the_task_interval(tmp_path):
+    plc = harness(tmp_path, "c : FB_ScanClock;", "c();", interval="T#1ms")
+    plc.scan(1000)
+    assert math.isclose(plc.get("p0.c.dt_s"), 0.001, rel_tol=1e-4)
+    assert plc.get("p0.c.uptime_ms") == 999
+    plc.scan(25000)                       # across two 10 s laps of the TON: no step lost
+    assert math.isclose(plc.get("p0.c.dt_s"), 0.001, rel_tol=1e-4)
+    assert plc.get("p0.c.uptime_ms") == 25999
+
+
+def test_totalizer_integrates_and_ignores_invalid_steps(tmp_path):
+    plc = harness(tmp_path, "z : FB_Totalizer; tot : LREAL; run : BOOL := TRUE; f : REAL := 3600.0; step : REAL := 0.01;",
+                  "z(flow_lph := f, dt_s := step, run := run, total_l := tot);")
+    plc.scan(100)
+    assert math.isclose(plc.get("p0.tot"), 1.0, rel_tol=1e-6)
+    plc.set("p0.step", 5.0)               # a stalled clock is not flow
+    plc.scan(1)
+    plc.set("p0.f", -20.0)
+    plc.set("p0.step", 0.01)
+    plc.scan(10)
+    assert math.isclose(plc.get("p0.tot"), 1.0, rel_tol=1e-6)

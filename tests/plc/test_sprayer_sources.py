@@ -1,0 +1,114 @@
+"""SENSOR mode sources: LiDAR section data while the gateway's heartbeat is
+fresh, optical fallback within 0.5 s, setpoint sanitising."""
+import math
+
+import pytest
+
+from rig import Rig, const
+
+SENSOR = 2
+
+
+class Gateway:
+    """Plays the gateway: a heartbeat every 100 ms and LiDAR section data."""
+
+    def __init__(self, rig: Rig):
+        self.rig = rig
+        self.beat = 0
+        self.alive = True
+
+    def lidar(self, side: str, mask: int, rates=(100.0,) * 5) -> None:
+        self.rig.set(f"lidar_mask_{side}", mask)
+        for k, rate in enumerate(rates, start=1):
+            self.rig.set(f"lidar_rate_{side}_{k}", rate)
+
+    def run(self, seconds: float) -> None:
+        for _ in range(round(seconds / 0.1)):
+            if self.alive:
+                self.beat = (self.beat + 1) & 0xFFFF
+                self.rig.set("gw_heartbeat", self.beat)
+            self.rig.run(0.1)
+
+
+@pytest.fixture
+def rig():
+    r = Rig()
+    r.ready(mode=SENSOR)
+    return r
+
+
+def test_lidar_source_used_only_while_heartbeat_is_fresh(rig):
+    gw = Gateway(rig)
+    assert not rig.status() & const(rig, "STS_SOURCE_LIDAR"), "a heartbeat never seen is not fresh"
+    gw.lidar("right", 0b00110)
+    gw.run(0.5)
+    assert rig.status() & const(rig, "STS_SOURCE_LIDAR")
+    assert rig.valves("right") == (False, True, True, False, False)
+    assert rig.open_count("left") == 0
+
+
+def test_heartbeat_lost_falls_back_to_optical_within_half_a_second_and_returns(rig):
+    gw = Gateway(rig)
+    gw.lidar("left", 0b11111)
+    rig.optical("left", None)            # optical sees nothing: fallback closes the left side
+    gw.run(0.5)
+    assert rig.open_count("left") == 5
+    gw.alive = False
+    elapsed = 0.0
+    while rig.status() & const(rig, "STS_SOURCE_LIDAR"):
+        rig.scan(1)
+        elapsed += rig.plc.tick_s
+        assert elapsed < 0.5, "fallback to the optical sensors took 0.5 s or more"
+    assert rig.open_count("left") == 0
+    assert rig.alarms() & const(rig, "ALM_GATEWAY_STALE")
+    gw.alive = True
+    gw.run(0.3)
+    assert rig.status() & const(rig, "STS_SOURCE_LIDAR")
+    assert rig.open_count("left") == 5
+
+
+def test_frozen_heartbeat_value_is_never_fresh(rig):
+    rig.set("gw_heartbeat", 1234)       # written once, never changed
+    Gateway(rig).lidar("left", 0b11111)
+    rig.run(2.0)
+    assert not rig.status() & const(rig, "STS_SOURCE_LIDAR")
+    assert rig.open_count("left") == 0
+
+
+def test_optical_only_command_ignores_fresh_lidar(rig):
+    gw = Gateway(rig)
+    rig.set("cmd_source", 1)
+    gw.lidar("left", 0b11111)
+    gw.run(0.5)
+    assert not rig.status() & const(rig, "STS_SOURCE_LIDAR")
+    assert rig.open_count("left") == 0
+
+
+@pytest.mark.parametrize("bad", [math.nan, -5.0, 250.0])
+def test_out_of_range_setpoints_are_clamped_and_flagged(rig, bad):
+    gw = Gateway(rig)
+    gw.lidar("left", 0b00001, rates=(bad, 100.0, 100.0, 100.0, 100.0))
+    gw.run(0.5)
+    assert rig.alarms() & const(rig, "ALM_SETPOINT_CLAMPED")
+    # over 100 % is clamped to full flow; NaN and negative to closed
+    seen_open = False
+    for _ in range(100):                 # one full PWM period
+        rig.scan(1)
+        seen_open |= rig.valves("left")[0]
+    assert seen_open is (bad > 100.0)
+
+
+def test_rate_setpoint_sets_the_pwm_duty(rig):
+    gw = Gateway(rig)
+    gw.lidar("left", 0b00001, rates=(40.0, 0, 0, 0, 0))
+    gw.run(0.5)
+    on = 0
+    scans = 300                          # three PWM periods
+    for _ in range(scans):
+        if _ % 10 == 0:
+            gw.beat += 1
+            rig.set("gw_heartbeat", gw.beat)
+        rig.scan(1)
+        on += rig.valves("left")[0]
+    assert abs(on / scans - 0.40) <= 0.02
+    assert rig.alarms() & const(rig, "ALM_SETPOINT_CLAMPED") == 0
