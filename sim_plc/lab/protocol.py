@@ -82,17 +82,6 @@ class LagSeries:
     def speeds(self) -> list[float]:
         return sorted({e.speed_kmh for e in self.events})
 
-    def replication_means(self, name: str, speed_kmh: float) -> np.ndarray:
-        """One value per replication (the mean over its papers), as the seed's ANOVA has."""
-        out = []
-        reps = sorted({e.replication for e in self.events if e.speed_kmh == speed_kmh})
-        for r in reps:
-            v = np.array([getattr(e, name) for e in self.events
-                          if e.speed_kmh == speed_kmh and e.replication == r], dtype=float)
-            v = v[~np.isnan(v)]
-            out.append(v.mean() if len(v) else math.nan)
-        return np.array(out)
-
     def misses(self, speed_kmh: float | None = None) -> int:
         return sum(1 for e in self.events if not e.sprayed and (speed_kmh is None or e.speed_kmh == speed_kmh))
 

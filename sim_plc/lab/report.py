@@ -22,8 +22,8 @@ def _km(speed_kmh: float) -> str:
 
 
 def delay_anova(series: LagSeries, column: str) -> Anova:
-    """ANOVA of one delay against speed, one observation per replication as in the seed."""
-    return one_way_anova([series.replication_means(column, s) for s in series.speeds()])
+    """ANOVA of one delay against speed, every measured paper an observation."""
+    return one_way_anova([series.column(column, s) for s in series.speeds()])
 
 
 def anova_table(a: Anova, title: str) -> str:

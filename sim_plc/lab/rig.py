@@ -88,6 +88,7 @@ class LabRig:
         self._main = _port(plc, "do_main_valve")[0]
         names = ("optical_left", "optical_right", "height_left", "height_right", "pressure", "flow")
         self._ins = [(_port(plc, f"ai_{nm}")[1], nm) for nm in names]
+        self._last_in: list = [None] * len(names)
         self._set_speed = _port(plc, "cmd_speed_mps")[1]
         # the plant is integrated in steps of at most plant_step_s between two PLC scans
         self._substeps = max(1, math.ceil(self.tick_s / params.plant_step_s - 1e-9))
@@ -176,8 +177,13 @@ class LabRig:
                         record["valve_open_left"].append(sum(int(st == OPEN or st == CLOSING) << k
                                                              for k, st in enumerate(plant.state[:n_sec])))
                         record["pipe_bar_left"].append(plant.pipe_bar[:n_sec])
-            for setter, nm in ins:
-                setter(getattr(inp, nm))
+            # write an input only when it changed (most scans change only the flow reading)
+            last = self._last_in
+            for k, (setter, nm) in enumerate(ins):
+                v = getattr(inp, nm)
+                if v != last[k]:
+                    setter(v)
+                    last[k] = v
             if self._ticks % gnss_every == 0:
                 set_speed(plant.speed_mps)
             self._ticks += 1

@@ -63,6 +63,7 @@ class ScipServer:
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._sock.bind(("127.0.0.1", port))
         self._sock.listen(4)
+        self._sock.settimeout(0.05)    # lets the accept loop notice stop()
         self.port = self._sock.getsockname()[1]
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -87,15 +88,17 @@ class ScipServer:
 
     def stop(self) -> None:
         self._stop.set()
-        self._sock.close()
         for t in self._threads:
             t.join(timeout=2.0)
+        self._sock.close()
 
     # sessions
     def _accept(self) -> None:
         while not self._stop.is_set():
             try:
                 conn, _ = self._sock.accept()
+            except socket.timeout:
+                continue
             except OSError:
                 return
             t = threading.Thread(target=self._session, args=(conn,), name="scip-session", daemon=True)

@@ -113,10 +113,11 @@ class SprayerPlant:
         for t, lat in zip(course.targets, self.latencies):
             shift = lat * p.speed_mps - p.sensor_ahead_m      # nozzle position when it is reported
             views[t.side].append((t.x_start + shift, t.x_end + shift, t))
-        self._views = {s: _SideView(v) for s, v in views.items()}
+        self._view_left = _SideView(views["left"])
+        self._view_right = _SideView(views["right"])
 
-    def _sense(self, side: str, x: float) -> tuple[int, int]:
-        t = self._views[side].at(x)
+    def _sense(self, view: _SideView, x: float) -> tuple[int, int]:
+        t = view.at(x)
         p = self.params
         if t is None:
             return RAW_MAX, 0
@@ -140,8 +141,8 @@ class SprayerPlant:
         self.x += v * dt
         # sensors ride ahead of the nozzles and report each target one latency late
         inp = self.inputs
-        inp.optical_left, inp.height_left = self._sense("left", self.x)
-        inp.optical_right, inp.height_right = self._sense("right", self.x)
+        inp.optical_left, inp.height_left = self._sense(self._view_left, self.x)
+        inp.optical_right, inp.height_right = self._sense(self._view_right, self.x)
         # valves (electrical delay) and the pipe from each valve to its nozzle
         state, deadline, pipe, decay = self.state, self.deadline, self.pipe_bar, self._decay
         pm = self.manifold_bar

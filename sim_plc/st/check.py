@@ -203,6 +203,10 @@ class _Checker:
             if block.kind == "VAR_GLOBAL":
                 self.err(block.span, "VAR_GLOBAL belongs in the CONFIGURATION or RESOURCE")
                 continue
+            if pou.kind == "FUNCTION" and block.kind in ("VAR_OUTPUT", "VAR_IN_OUT", "VAR_EXTERNAL"):
+                self.err(block.span, f"{block.kind} in a FUNCTION is not supported by the soft PLC: "
+                                     f"use a FUNCTION_BLOCK")
+                continue
             self.check_located_mix(block)
             for d in block.decls:
                 self.declare(info.vars, d, block, info)
@@ -317,8 +321,12 @@ class _Checker:
             task = TaskInfo("task0", DEFAULT_INTERVAL_MS, 0)
             if programs:
                 tasks.append(task)
+                self.err(programs[0].pou.span, f"no CONFIGURATION (OpenPLC needs one): the soft PLC runs each "
+                                               f"PROGRAM as instance0, instance1 ... on a T#{DEFAULT_INTERVAL_MS}ms task",
+                         "warning")
             for i, p in enumerate(programs):
                 instances.append(ProgramInstanceInfo(f"instance{i}", task, p, p.pou.span))
+            self.check_addresses_unique(instances)
             return tasks, instances, True
         names: set[str] = set()
         for res in configs[0].resources:
@@ -347,7 +355,23 @@ class _Checker:
                     self.err(p.span, f"unknown TASK {p.task}")
                     continue
                 instances.append(ProgramInstanceInfo(p.name, task, pou, p.span))
+        self.check_addresses_unique(instances)
         return tasks, instances, False
+
+    def check_addresses_unique(self, instances) -> None:
+        """Two variables at one address alias one buffer slot in OpenPLC: almost always a mistake."""
+        seen: dict[str, str] = {}
+        located = [(g.name, g) for g in self.globals.values()]
+        located += [(f"{i.name}.{v.name}", v) for i in instances for v in i.pou.vars.values()]
+        for path, v in located:
+            if v.address is None:
+                continue
+            if v.address.text in seen:
+                span = v.decl.address_span or v.decl.span
+                self.err(span, f"address {v.address.text} is used twice ({seen[v.address.text]} and {path})",
+                         "warning")
+            else:
+                seen[v.address.text] = path
 
     # ================================================================ bodies
     def check_body(self, info: PouInfo) -> None:
@@ -356,8 +380,7 @@ class _Checker:
             if v.section == "VAR_EXTERNAL":
                 g = self.globals.get(v.key)
                 if g is None:
-                    if not info.builtin and self.globals is not None and any(sf.configurations for sf in self.files):
-                        self.err(v.decl.span, f"VAR_EXTERNAL {v.name} has no VAR_GLOBAL in the CONFIGURATION")
+                    self.err(v.decl.span, f"VAR_EXTERNAL {v.name} has no VAR_GLOBAL in the CONFIGURATION")
                 elif type_name(g.type) != type_name(v.type):
                     self.err(v.decl.span, f"VAR_EXTERNAL {v.name} : {type_name(v.type)} does not match "
                                           f"VAR_GLOBAL {g.name} : {type_name(g.type)}")

@@ -83,7 +83,8 @@ def test_errors_name_the_right_file_among_several(tmp_path):
     main.write_text("PROGRAM Main\n  VAR t : Twice; a : INT; b : DINT; END_VAR\n  t(x := a, y => b);\nEND_PROGRAM\n")
     with pytest.raises(StError) as exc:
         SoftPLC.from_files([lib, main])
-    assert str(exc.value).startswith(f"{main}:3:")
+    errors = [str(d) for d in exc.value.errors]
+    assert len(errors) == 1 and errors[0].startswith(f"{main}:3:18: type mismatch in output y")
     main.write_text("PROGRAM Main\n  VAR t : Twice; a : INT := 4; b : INT; END_VAR\n  t(x := a, y => b);\nEND_PROGRAM\n")
     plc = SoftPLC.from_files([lib, main])
     plc.scan()
@@ -126,6 +127,24 @@ def test_plc_check_cli_prints_all_errors_and_fails(tmp_path):
     good.write_text("PROGRAM Main VAR x : INT; END_VAR x := x + 1; END_PROGRAM\n")
     r = subprocess.run([sys.executable, "-m", "sprayer", "plc", "check", str(good)], capture_output=True, text=True)
     assert r.returncode == 0 and "ok:" in r.stdout
+
+
+def test_function_outputs_external_without_global_and_duplicate_address():
+    text = "\n".join(diag_lines("""
+FUNCTION F : INT
+  VAR_INPUT a : INT; END_VAR
+  VAR_OUTPUT b : INT; END_VAR
+  F := a;
+END_FUNCTION
+PROGRAM Main
+  VAR_EXTERNAL g : INT; END_VAR
+  VAR x AT %QX0.0 : BOOL; y AT %QX0.0 : BOOL; END_VAR
+END_PROGRAM
+"""))
+    assert "broken.st:4:3: VAR_OUTPUT in a FUNCTION is not supported" in text
+    assert "broken.st:8:16: VAR_EXTERNAL g has no VAR_GLOBAL" in text
+    assert "warning: address %QX0.0 is used twice (instance0.x and instance0.y)" in text
+    assert "warning: no CONFIGURATION (OpenPLC needs one)" in text
 
 
 def test_parse_files_reports_unreadable_file(tmp_path):
