@@ -1,23 +1,30 @@
-"""Analog signals as the PLC's 16-bit inputs see them (io_contract: raw = value / full scale * 65535,
-full scale 20 mA for current loops, 10 V for voltage inputs)."""
+"""Analog signals as the PLC's 16-bit inputs see them (io_contract): a current loop is read
+over 0-24 mA (raw = mA / 24 * 65535, so 4 mA = 10923 and 20 mA = 54613, and NE 43 faults
+above 21 mA are visible), a voltage input over 0-10 V (raw = V / 10 * 65535)."""
 from __future__ import annotations
 
+import math
+
 RAW_MAX = 65535
-MA_FULL_SCALE = 20.0
+MA_FULL_SCALE = 24.0
 V_FULL_SCALE = 10.0
+
+
+def _counts(frac: float) -> int:
+    return math.floor(frac * RAW_MAX + 0.5)   # half up, as the contract's 54612.5 -> 54613
 
 
 def ma_raw(value: float, full_scale: float) -> int:
     """A 4-20 mA transmitter spanning 0..full_scale; saturates at 20.5 mA (NAMUR NE 43)."""
     frac = value / full_scale
     ma = 4.0 + 16.0 * (0.0 if frac < 0.0 else 1.03125 if frac > 1.03125 else frac)
-    return round(ma / MA_FULL_SCALE * RAW_MAX)
+    return _counts(ma / MA_FULL_SCALE)
 
 
 def volt_raw(value: float, full_scale: float) -> int:
     """A 0-10 V sensor spanning 0..full_scale, clipped to its range."""
     frac = value / full_scale
-    return round((0.0 if frac < 0.0 else 1.0 if frac > 1.0 else frac) * RAW_MAX)
+    return _counts(0.0 if frac < 0.0 else 1.0 if frac > 1.0 else frac)
 
 
 def raw_ma(raw: int) -> float:

@@ -23,6 +23,7 @@ from sim_plc.st.diagnostics import Diagnostic, StError
 from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem, EnumT, FbT, PouInfo, StructT, VarInfo
 
 GEN_FILENAME = "<soft-plc>"
+LOOP_LIMIT = 1_000_000      # iterations of one WHILE/REPEAT (or non-constant FOR) loop in one scan
 
 
 def wrap_value(v: int, t: Elem) -> int:
@@ -333,10 +334,14 @@ class _Gen:
         elif isinstance(s, A.For):
             self.for_stmt(s, ind)
         elif isinstance(s, A.While):
+            guard = self.loop_guard(ind)
             self.emit(ind, f"while {self.ex(s.cond)}:")
+            self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
         elif isinstance(s, A.Repeat):
+            guard = self.loop_guard(ind)
             self.emit(ind, "while True:")
+            self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
             self.span = s.cond.span
             self.emit(ind + 1, f"if {self.ex(s.cond)}:")
@@ -376,10 +381,22 @@ class _Gen:
         st = self.new_tmp()
         self.emit(ind, f"{var} = {self.store(s.start, vt)}")
         self.emit(ind, f"{st} = {stp}")
+        guard = self.loop_guard(ind)
         self.emit(ind, f"while ({var} <= {self.ex(s.end)}) if {st} > 0 else ({var} >= {self.ex(s.end)}):")
+        self.emit_guard(guard, ind + 1)
         self.block(s.body, ind + 1)
         self.span = s.span
         self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {st}', vt)}")
+
+    def loop_guard(self, ind: int) -> str:
+        """Unbounded loops count their iterations: a runaway loop faults instead of hanging the scan."""
+        name = self.new_tmp()
+        self.emit(ind, f"{name} = 0")
+        return name
+
+    def emit_guard(self, name: str, ind: int) -> None:
+        self.emit(ind, f"{name} += 1")
+        self.emit(ind, f"if {name} > {LOOP_LIMIT}: loop_limit()")
 
     def const_int(self, e):
         if e is None:
@@ -780,7 +797,7 @@ def compile_model(model: Model) -> Compiled:
         "_mkarr": _mkarr, "_setf": _setf, "_copyinto": _copyinto,
     }
     for name in ("idiv", "imod", "fdiv", "fpow", "fsqrt", "fun1", "real_to_int", "trunc", "time_to_int",
-                 "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float"):
+                 "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float", "loop_limit"):
         ns[name] = getattr(helpers, name)
     code = compile(source, GEN_FILENAME, "exec")
     exec(code, ns)

@@ -120,3 +120,7 @@ def str_to_float(s: str) -> float:
         return float(s.strip())
     except ValueError:
         raise StRuntimeError(f"STRING '{s}' is not a number") from None
+
+
+def loop_limit():
+    raise StRuntimeError("loop ran 1000000 iterations in one scan (watchdog): the scan never ends")

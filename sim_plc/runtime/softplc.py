@@ -12,12 +12,10 @@ scanning like a PLC going to STOP: all %QX go FALSE and all %QW go 0, and
 from __future__ import annotations
 
 import math
-import sys
 import threading
 import traceback
 from dataclasses import dataclass
 from functools import reduce
-from pathlib import Path
 
 import numpy as np
 

@@ -64,6 +64,7 @@ class _Checker:
         self.enum_values: dict[str, EnumT] = {}
         self.globals: dict[str, VarInfo] = {}
         self._resolving: set[str] = set()
+        self._builtin_scope = False
 
     def err(self, span: A.Span, msg: str, severity: str = "error") -> None:
         self.diags.append(Diagnostic.at(span, msg, severity))
@@ -97,7 +98,8 @@ class _Checker:
                 if pou.kind == "FUNCTION_BLOCK":
                     self.types[key] = FbT(pou.name)
         for info in self.pous.values():
-            self.types.get(info.key) and setattr(self.types[info.key], "pou", info)
+            if isinstance(self.types.get(info.key), FbT):
+                self.types[info.key].pou = info
             self.declare_pou_vars(info)
         tasks, instances, implicit = self.configuration()
         for info in self.pous.values():
@@ -583,10 +585,8 @@ class _Checker:
                     return ot
                 self.err(e.span, f"NOT needs BOOL or a bit string, not {type_name(ot)}")
                 return None
-            if isinstance(ot, Elem) and (ot.category in ("INT", "REAL", "TIME")):
-                if e.op == "-" and isinstance(ot, Elem) and not ot.signed and ot.category == "INT" and ot is not ANY_INT:
-                    pass        # wraps like C's unsigned negation
-                return ot
+            if isinstance(ot, Elem) and ot.category in ("INT", "REAL", "TIME"):
+                return ot       # unsigned negation wraps like C's
             self.err(e.span, f"unary {e.op} needs a number, not {type_name(ot)}")
             return None
         if isinstance(e, A.Binary):
@@ -693,7 +693,7 @@ class _Checker:
             self.settle_generic(e, t)
             return BOOL
         if op in ("<", "<=", ">", ">="):
-            if not (cat in ("INT", "BIT", "REAL", "TIME", "STRING") or isinstance(t, EnumT) and False):
+            if cat not in ("INT", "BIT", "REAL", "TIME", "STRING"):
                 self.err(e.span, f"cannot order {type_name(t)} values with {op}")
                 return None
             self.settle_generic(e, t)
@@ -974,6 +974,4 @@ def settle(e: A.Expr, t) -> None:
 
 
 def analyse(files: list[A.SourceFile], library: list[A.SourceFile]) -> Model:
-    checker = _Checker(files, library)
-    checker._builtin_scope = False
-    return checker.run()
+    return _Checker(files, library).run()

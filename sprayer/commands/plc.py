@@ -7,7 +7,6 @@ Each sub-subcommand is one `_register_<name>` function added to ACTIONS.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 

@@ -417,3 +417,10 @@ END_PROGRAM
     with pytest.raises(StError) as exc:
         SoftPLC.from_source(src.replace("m := Mode#MANUAL", "m := Mode#FAST"), "enum.st")
     assert "enum.st:5:" in str(exc.value) and "FAST is not a value of Mode" in str(exc.value)
+
+
+def test_runaway_loop_faults_instead_of_hanging():
+    plc = prog("WHILE TRUE DO\n  n := n + 1;\nEND_WHILE;", "n : DINT;")
+    plc.scan()
+    assert plc.fault is not None and "watchdog" in plc.fault.message
+    assert plc.fault.line in (5, 6)
