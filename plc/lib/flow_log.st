@@ -18,6 +18,7 @@ FUNCTION_BLOCK FB_FlowLog
     oldest_seq : UDINT;            (* oldest record still in the ring, 0 = none *)
     win : T_LogRecord;             (* the requested record when win_status = 1 *)
     win_status : INT;              (* 0 nothing asked, 1 valid, 2 overwritten (gap), 3 not yet written *)
+                                   (* win.seq always echoes the request answered *)
   END_VAR
   VAR CONSTANT
     LOG_LEN : UDINT := 64;
@@ -58,7 +59,7 @@ FUNCTION_BLOCK FB_FlowLog
   ELSE
     oldest_seq := 1;
   END_IF;
-  (* answer the reader *)
+  (* answer the reader; win.seq tells it which request this answer is for *)
   IF req_seq = 0 THEN
     win_status := ST_NONE;
   ELSIF req_seq > head_seq THEN
@@ -69,4 +70,5 @@ FUNCTION_BLOCK FB_FlowLog
     win := ring[req_seq MOD LOG_LEN];
     win_status := ST_VALID;
   END_IF;
+  win.seq := req_seq;
 END_FUNCTION_BLOCK

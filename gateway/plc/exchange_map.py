@@ -1,0 +1,56 @@
+"""The PLC exchange map as the gateway sees it: names, addresses and types
+from gateway/plc/exchange_map.json, which `sprayer plc build` writes from
+the ST source (a test keeps it current). No address is typed in Python."""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+MAP_FILE = Path(__file__).with_name("exchange_map.json")
+
+
+@dataclass(frozen=True)
+class Entry:
+    name: str
+    address: str
+    iec_type: str
+    modbus_table: str
+    modbus_address: int
+    modbus_count: int
+    s7: str
+    writer: str
+    comment: str
+
+
+@dataclass(frozen=True)
+class ExchangeMap:
+    entries: dict[str, Entry]
+    status_bits: dict[str, int]
+    alarm_bits: dict[str, int]
+
+    def __getitem__(self, name: str) -> Entry:
+        try:
+            return self.entries[name]
+        except KeyError:
+            raise KeyError(f"{name!r} is not in the PLC exchange map ({MAP_FILE.name})") from None
+
+    def alarm_names(self, word: int) -> list[str]:
+        return [n for n, m in sorted(self.alarm_bits.items(), key=lambda kv: kv[1]) if word & m]
+
+    def status_names(self, word: int) -> list[str]:
+        return [n for n, m in sorted(self.status_bits.items(), key=lambda kv: kv[1]) if word & m]
+
+
+def parse(doc: dict) -> ExchangeMap:
+    entries = {e["name"]: Entry(**e) for e in doc["entries"]}
+    return ExchangeMap(entries, dict(doc["status_bits"]), dict(doc["alarm_bits"]))
+
+
+@lru_cache(maxsize=4)
+def load(path: Path = MAP_FILE) -> ExchangeMap:
+    try:
+        return parse(json.loads(Path(path).read_text(encoding="utf-8")))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not a PLC exchange map: {exc}") from exc

@@ -1,0 +1,82 @@
+"""Reads the PLC's flow log through its exchange-map window: asks for each
+record it has not seen, and when the PLC's ring has overwritten records the
+reader missed (a long disconnection), reports the gap instead of inventing
+them. The PLC answers a request within a scan; the reader waits for the
+window to carry the sequence number it asked for."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from gateway.plc.link import PlcLink, PlcLinkError
+
+VALID, GONE, FUTURE = 1, 2, 3
+WINDOW = ("log_win_status", "log_win_seq", "log_win_time_ms", "log_win_flow_lph", "log_win_pressure_bar",
+          "log_win_left_l", "log_win_right_l", "log_win_valves", "log_win_mode", "log_win_alarms")
+
+
+@dataclass(frozen=True)
+class FlowRecord:
+    seq: int
+    time_ms: int          # PLC uptime at the record
+    flow_lph: float
+    pressure_bar: float
+    left_l: float         # litres sprayed on the left since the PLC started
+    right_l: float
+    valves: int           # bits 0-4 left, 8-12 right, 15 main valve
+    mode: int
+    alarms: int
+
+
+@dataclass(frozen=True)
+class Gap:
+    first_missing: int
+    last_missing: int
+
+
+class FlowLogReader:
+    def __init__(self, link: PlcLink, last_seq: int = 0, answer_timeout_s: float = 1.0):
+        self.link = link
+        self.last_seq = last_seq          # newest record already stored
+        self.answer_timeout_s = answer_timeout_s
+
+    def _fetch(self, seq: int) -> tuple[int, dict]:
+        """Ask for one record; the window echoes the request it answers in log_win_seq."""
+        self.link.write({"log_req_seq": seq})
+        deadline = time.monotonic() + self.answer_timeout_s
+        while True:
+            w = self.link.read(WINDOW)
+            if w["log_win_seq"] == seq and w["log_win_status"] != 0:
+                return w["log_win_status"], w
+            if time.monotonic() > deadline:
+                raise PlcLinkError(f"PLC did not answer flow-log request {seq} within {self.answer_timeout_s} s")
+            time.sleep(0.002)
+
+    def poll(self) -> tuple[list[FlowRecord], list[Gap]]:
+        """Everything new since the last poll."""
+        records, gaps = [], []
+        ring = self.link.read(["log_head_seq", "log_oldest_seq"])
+        head, oldest = ring["log_head_seq"], ring["log_oldest_seq"]
+        if head < self.last_seq:              # the PLC restarted: its sequence began again
+            self.last_seq = 0
+        seq = self.last_seq + 1
+        if head and seq < oldest:
+            gaps.append(Gap(seq, oldest - 1))
+            seq = oldest
+        while seq <= head:
+            status, w = self._fetch(seq)
+            if status == GONE:                # overwritten while we read
+                now_oldest = self.link.read(["log_oldest_seq"])["log_oldest_seq"]
+                gaps.append(Gap(seq, now_oldest - 1))
+                seq = now_oldest
+                continue
+            if status != VALID:
+                break
+            records.append(FlowRecord(w["log_win_seq"], w["log_win_time_ms"], w["log_win_flow_lph"],
+                                      w["log_win_pressure_bar"], w["log_win_left_l"], w["log_win_right_l"],
+                                      w["log_win_valves"], w["log_win_mode"], w["log_win_alarms"]))
+            self.last_seq = seq
+            seq += 1
+        if gaps and not records:
+            self.last_seq = max(self.last_seq, gaps[-1].last_missing)
+        return records, gaps

@@ -1,0 +1,181 @@
+"""One interface to the PLC, by variable name: Modbus TCP (OpenPLC, the
+soft PLC) and S7 (an S7-1200, or OpenPLC's S7 server) behind it.
+
+Reads are grouped into as few requests as the map allows; values are
+converted by their IEC type (REAL big-endian words, INT signed, ...).
+A refused request raises PlcLinkError naming the variable and address."""
+from __future__ import annotations
+
+import struct
+from typing import Iterable, Protocol
+
+from gateway.plc.exchange_map import Entry, ExchangeMap, load
+
+MAX_REGISTERS = 120          # below Modbus's 125-register limit per read
+SIGNED = {"INT": 16, "DINT": 32, "SINT": 8, "LINT": 64}
+FLOATS = {"REAL": ">f", "LREAL": ">d"}
+
+
+class PlcLinkError(IOError):
+    pass
+
+
+class PlcLink(Protocol):
+    exchange: ExchangeMap
+
+    def read(self, names: Iterable[str]) -> dict[str, object]: ...
+    def write(self, values: dict[str, object]) -> None: ...
+    def close(self) -> None: ...
+
+
+def encode(entry: Entry, value) -> list[int]:
+    """A value as the registers (high word first) of its slot."""
+    n = entry.modbus_count
+    if entry.iec_type in FLOATS:
+        raw = int.from_bytes(struct.pack(FLOATS[entry.iec_type], float(value)), "big")
+    else:
+        raw = int(value)
+        bits = 16 * n
+        low, high = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if entry.iec_type in SIGNED else (0, (1 << bits) - 1)
+        if not low <= raw <= high:
+            raise ValueError(f"{entry.name} ({entry.iec_type} at {entry.address}): {value} is out of range")
+        raw &= (1 << bits) - 1
+    return [(raw >> (16 * (n - 1 - k))) & 0xFFFF for k in range(n)]
+
+
+def decode(entry: Entry, regs: list[int]):
+    raw = 0
+    for r in regs:
+        raw = (raw << 16) | r
+    if entry.iec_type in FLOATS:
+        return struct.unpack(FLOATS[entry.iec_type], raw.to_bytes(2 * len(regs), "big"))[0]
+    bits = 16 * len(regs)
+    if entry.iec_type in SIGNED and raw >= 1 << (bits - 1):
+        raw -= 1 << bits
+    return raw
+
+
+def spans(entries: list[Entry]) -> list[list[Entry]]:
+    """Group entries of one table into runs that one request can read."""
+    runs: list[list[Entry]] = []
+    for e in sorted(entries, key=lambda e: e.modbus_address):
+        if runs:
+            first, last = runs[-1][0], runs[-1][-1]
+            end = e.modbus_address + e.modbus_count
+            if e.modbus_address <= last.modbus_address + last.modbus_count + 8 and end - first.modbus_address <= MAX_REGISTERS:
+                runs[-1].append(e)
+                continue
+        runs.append([e])
+    return runs
+
+
+class ModbusLink:
+    """The PLC over Modbus TCP with OpenPLC's map (pymodbus client)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 502, exchange: ExchangeMap | None = None,
+                 timeout: float = 1.0):
+        from pymodbus.client import ModbusTcpClient
+        self.exchange = exchange or load()
+        self.where = f"{host}:{port}"
+        self.client = ModbusTcpClient(host, port=port, timeout=timeout, retries=1, reconnect_delay=0)
+        if not self.client.connect():
+            raise PlcLinkError(f"cannot connect to the PLC at {self.where} (Modbus TCP)")
+
+    def _check(self, rr, what: str):
+        if rr.isError():
+            raise PlcLinkError(f"PLC at {self.where} refused {what}: {rr}")
+        return rr
+
+    def _request(self, call, what: str):
+        from pymodbus.exceptions import ModbusException
+        try:
+            return self._check(call(), what)
+        except ModbusException as exc:
+            raise PlcLinkError(f"PLC at {self.where}: {what}: {exc}") from exc
+
+    def read(self, names: Iterable[str]) -> dict[str, object]:
+        wanted = [self.exchange[n] for n in names]
+        out: dict[str, object] = {}
+        by_table: dict[str, list[Entry]] = {}
+        for e in wanted:
+            by_table.setdefault(e.modbus_table, []).append(e)
+        c = self.client
+        readers = {"holding_register": c.read_holding_registers, "input_register": c.read_input_registers,
+                   "coil": c.read_coils, "discrete_input": c.read_discrete_inputs}
+        for table, entries in by_table.items():
+            for run in spans(entries):
+                start = run[0].modbus_address
+                count = run[-1].modbus_address + run[-1].modbus_count - start
+                what = f"reading {', '.join(e.name for e in run)} ({table} {start}..{start + count - 1})"
+                rr = self._request(lambda: readers[table](start, count=count), what)
+                for e in run:
+                    k = e.modbus_address - start
+                    if table in ("coil", "discrete_input"):
+                        out[e.name] = bool(rr.bits[k])
+                    else:
+                        out[e.name] = decode(e, rr.registers[k:k + e.modbus_count])
+        return out
+
+    def write(self, values: dict[str, object]) -> None:
+        for name, value in values.items():
+            e = self.exchange[name]
+            if e.writer != "gateway":
+                raise PlcLinkError(f"{name} ({e.address}) is written by the {e.writer}, not the gateway")
+            what = f"writing {name} ({e.address}, holding {e.modbus_address})"
+            regs = encode(e, value)
+            self._request(lambda: self.client.write_registers(e.modbus_address, regs), what)
+
+    def close(self) -> None:
+        self.client.close()
+
+
+class S7Link:
+    """The PLC over S7 (python-snap7): the exchange DBs DB1002 (%MW),
+    DB1004 (%MD) and, on the S7-1200, DB1008 (%ML)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 102, rack: int = 0, slot: int = 1,
+                 exchange: ExchangeMap | None = None):
+        import snap7
+        self.exchange = exchange or load()
+        self.where = f"{host}:{port}"
+        self.client = snap7.client.Client()
+        try:
+            self.client.connect(host, rack, slot, port)
+        except Exception as exc:            # snap7 raises its own RuntimeError subclasses
+            raise PlcLinkError(f"cannot connect to the PLC at {self.where} (S7): {exc}") from exc
+
+    @staticmethod
+    def _where(e: Entry) -> tuple[int, int, int]:
+        if not e.address.startswith("%M"):
+            raise PlcLinkError(f"{e.name} ({e.address}) is not in an exchange DB; S7 reaches only %MW/%MD/%ML")
+        size = {"W": 2, "D": 4, "L": 8}[e.address[2]]
+        db = {"W": 1002, "D": 1004, "L": 1008}[e.address[2]]
+        return db, size * int(e.address[3:]), size
+
+    def read(self, names: Iterable[str]) -> dict[str, object]:
+        out = {}
+        for name in names:
+            e = self.exchange[name]
+            db, offset, size = self._where(e)
+            try:
+                data = bytes(self.client.db_read(db, offset, size))
+            except Exception as exc:
+                raise PlcLinkError(f"PLC at {self.where} refused reading {name} (DB{db}.{offset}): {exc}") from exc
+            regs = [int.from_bytes(data[i:i + 2], "big") for i in range(0, size, 2)]
+            out[name] = decode(e, regs)
+        return out
+
+    def write(self, values: dict[str, object]) -> None:
+        for name, value in values.items():
+            e = self.exchange[name]
+            if e.writer != "gateway":
+                raise PlcLinkError(f"{name} ({e.address}) is written by the {e.writer}, not the gateway")
+            db, offset, size = self._where(e)
+            data = b"".join(r.to_bytes(2, "big") for r in encode(e, value))
+            try:
+                self.client.db_write(db, offset, bytearray(data))
+            except Exception as exc:
+                raise PlcLinkError(f"PLC at {self.where} refused writing {name} (DB{db}.{offset}): {exc}") from exc
+
+    def close(self) -> None:
+        self.client.disconnect()

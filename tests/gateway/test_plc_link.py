@@ -1,0 +1,129 @@
+"""The gateway's PLC link over real Modbus TCP and S7 servers on 127.0.0.1,
+in front of the sprayer program running in the soft PLC; the flow-log
+reader and the SQLite logbook across a disconnection that overran the ring."""
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from gateway.logbook import Logbook
+from gateway.plc.exchange_map import load
+from gateway.plc.flowlog import FlowLogReader
+from gateway.plc.link import ModbusLink, PlcLinkError, S7Link
+from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.runtime import SoftPLC
+from sim_plc.s7_server import S7PlcServer
+
+ROOT = Path(__file__).resolve().parents[2]
+SOURCES = [*sorted((ROOT / "plc" / "lib").glob("*.st")), ROOT / "plc" / "openplc" / "sprayer_main.st"]
+
+
+class Clock(threading.Thread):
+    """Scans the soft PLC continuously, as its real-time mode does."""
+
+    def __init__(self, plc):
+        super().__init__(daemon=True)
+        self.plc, self.stop_flag = plc, threading.Event()
+
+    def run(self):
+        while not self.stop_flag.is_set():
+            self.plc.scan(1)
+            time.sleep(0.0005)
+
+
+@pytest.fixture
+def plc():
+    p = SoftPLC.from_files(SOURCES)
+    clock = Clock(p)
+    clock.start()
+    yield p
+    clock.stop_flag.set()
+    clock.join()
+
+
+@pytest.fixture
+def modbus(plc):
+    with ModbusPlcServer(plc, port=0) as server:
+        link = ModbusLink(port=server.port)
+        yield link
+        link.close()
+
+
+def wait_for(fn, timeout=2.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if fn():
+            return True
+        time.sleep(0.005)
+    return False
+
+
+def test_commands_reach_the_program_and_status_comes_back(plc, modbus):
+    modbus.write({"cmd_mode": 1, "cmd_speed_mps": 1.5, "cfg_valve_open_s": 0.25})
+    assert wait_for(lambda: modbus.read(["st_mode"])["st_mode"] == 1)
+    back = modbus.read(["cmd_speed_mps", "cfg_valve_open_s", "st_version", "st_alarms", "do_main_valve"])
+    assert back["cmd_speed_mps"] == 1.5 and back["cfg_valve_open_s"] == 0.25
+    assert back["st_version"] == 0x0100
+    # no pressure, no main switch: nothing sprays, and the alarm word says why
+    assert back["do_main_valve"] is False
+    names = modbus.exchange.alarm_names(back["st_alarms"])
+    assert "ALM_PRESSURE_SENSOR" in names and "ALM_ESTOP" in names
+
+
+def test_the_gateway_may_not_write_what_the_plc_owns(modbus):
+    with pytest.raises(PlcLinkError, match="st_status .* written by the plc"):
+        modbus.write({"st_status": 0})
+    with pytest.raises(ValueError, match="cmd_mode .* out of range"):
+        modbus.write({"cmd_mode": 70000})
+    with pytest.raises(KeyError, match="not in the PLC exchange map"):
+        modbus.read(["no_such_variable"])
+
+
+def test_unreachable_plc_is_a_clear_error():
+    with pytest.raises(PlcLinkError, match="cannot connect to the PLC at 127.0.0.1:1"):
+        ModbusLink(port=1, timeout=0.2)
+
+
+def test_flow_log_survives_a_disconnection_that_overran_the_ring(plc, modbus, tmp_path):
+    book = Logbook(tmp_path / "logbook.sqlite")
+    reader = FlowLogReader(modbus, last_seq=book.last_seq())
+    with plc.lock:
+        plc.advance(5.5)
+    records, gaps = reader.poll()
+    book.add(records, gaps)
+    assert [r.seq for r in records] == [1, 2, 3, 4, 5] and gaps == []
+    assert all(b.time_ms - a.time_ms == 1000 for a, b in zip(records, records[1:]))
+    # the gateway is away for 100 s: the 64-record ring overruns
+    with plc.lock:
+        plc.advance(100.0)
+    records, gaps = reader.poll()
+    book.add(records, gaps)
+    assert len(gaps) == 1 and gaps[0].first_missing == 6
+    assert records[0].seq == gaps[0].last_missing + 1 and len(records) >= 64
+    assert [r.seq for r in records] == list(range(records[0].seq, records[-1].seq + 1))
+    # a restarted reader carries on from the logbook without duplicates
+    reader2 = FlowLogReader(modbus, last_seq=book.last_seq())
+    more, gaps2 = reader2.poll()
+    book.add(more, gaps2)
+    assert gaps2 == [] and all(r.seq > records[-1].seq for r in more)
+    stored = [r.seq for r in book.records()]
+    assert stored == sorted(set(stored)) and book.gaps() == gaps
+    book.close()
+
+
+def test_s7_link_reaches_the_same_exchange_map(plc):
+    with S7PlcServer(plc, port=0) as server:
+        link = S7Link(port=server.port)
+        link.write({"cmd_mode": 2, "cfg_sensor_ahead_m": 1.25})
+        assert wait_for(lambda: link.read(["st_mode"])["st_mode"] == 2)
+        assert link.read(["cfg_sensor_ahead_m"])["cfg_sensor_ahead_m"] == 1.25
+        with pytest.raises(PlcLinkError, match="do_main_valve .* S7 reaches only"):
+            link.read(["do_main_valve"])
+        link.close()
+
+
+def test_map_file_names_every_variable_the_link_uses():
+    m = load()
+    for name in ("cmd_mode", "gw_heartbeat", "lidar_mask_left", "lidar_rate_right_5", "log_req_seq", "tot_sensor_left_l"):
+        assert m[name].writer in ("gateway", "plc")
