@@ -186,9 +186,9 @@ def test_gamma_draw_has_the_requested_mean_and_spread():
 
 
 def test_signal_scaling_follows_the_io_contract():
-    assert ma_raw(0.0, 10.0) == 13107
-    assert ma_raw(10.0, 10.0) == 65535
-    assert ma_raw(50.0, 10.0) == round(20.5 / 20 * 65535)   # saturates, not wraps
+    assert ma_raw(0.0, 10.0) == 10923
+    assert ma_raw(10.0, 10.0) == 54613
+    assert ma_raw(50.0, 10.0) == round(20.5 / 24 * 65535)   # saturates at 20.5 mA, not a fault
     assert volt_raw(3.0, 3.0) == 65535 and volt_raw(-1.0, 3.0) == 0
     assert volt_raw(1.5, 3.0) == round(0.5 * 65535)
 
