@@ -44,8 +44,7 @@ def write_plane_png(path: str | Path, plane: Plane, distance_m: np.ndarray,
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(width_in, 4.2), sharex=True,
                                   gridspec_kw={"height_ratios": [3, 1]})
     masked = np.ma.masked_invalid(np.where(np.isfinite(img), img, np.nan))
-    cmap = SEED_CMAP.copy()
-    cmap.set_bad("white")
+    cmap = SEED_CMAP.with_extremes(bad="white")
     im = ax.imshow(masked, origin="lower", cmap=cmap, vmin=params.min_lateral_m, vmax=params.max_lateral_m,
                    extent=(d0, d0 + length, 0.0, params.plane_height_m), aspect="auto", interpolation="nearest")
     d = np.asarray(distance_m, float)

@@ -19,7 +19,7 @@ from gateway.canopy.trees import Tree
 from gateway.canopy.volume import canopy_height, section_volumes, trunk_lateral
 from gateway.lidar.scan import ScanLog
 
-CHUNK_SCANS = 4096   # bounds the temporaries of the bulk pass
+CHUNK_SCANS = 256    # scans per bulk step: temporaries stay in cache, memory stays bounded
 
 
 @dataclass
