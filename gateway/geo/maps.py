@@ -86,7 +86,8 @@ def overlay_png(bounds: MapBounds, track_lat, track_lon, placed: Sequence[Placed
     ax.set_xlim(bounds.lon_down, bounds.lon_up)
     ax.set_ylim(bounds.lat_down, bounds.lat_up)
     ax.set_axis_off()
-    ax.plot(track_lon, track_lat, color="black", linewidth=max(1.0, 0.3 * scale * 0.72))
+    # the track as a 0.3 m wide line: pixels = 0.3 * scale, points = pixels * 72 / dpi
+    ax.plot(track_lon, track_lat, color="black", linewidth=max(1.0, 0.3 * scale * 72.0 / dpi))
     cmap, norm = colormaps[VOLUME_CMAP], Normalize(*vrange)
     for p, v in zip(placed, values):
         if not p.placed:
@@ -121,27 +122,30 @@ def decode_map_png(doc: dict) -> bytes:
 
 def figure_png(title: str, track_east, track_north, placed: Sequence[PlacedTree], values,
                vrange=SECTION_RANGE_M3, label: str = "volume (m3)") -> bytes:
-    """A map for people: metres from the track start, colour bar, sides marked."""
+    """A map for people: metres from the track start, a colour bar, over-range trees counted."""
     e0, n0 = float(track_east[0]), float(track_north[0])
     fig = Figure(figsize=(8, 7), dpi=110)
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(np.asarray(track_east) - e0, np.asarray(track_north) - n0, color="black", lw=1.2, label="track")
     cmap, norm = colormaps[VOLUME_CMAP], Normalize(*vrange)
-    for p, v in zip(placed, values):
-        if p.placed:
-            r = max(p.tree.length_m, 0.2) / 2.0
-            ax.add_patch(Circle((p.east_m - e0, p.north_m - n0), r, facecolor=cmap(norm(v)),
-                                edgecolor="0.3" if p.tree.side == "right" else "white", lw=0.6))
-    ax.plot([], [], "o", mfc="none", mec="0.3", label="right row")
-    ax.plot([], [], "o", mfc="0.6", mec="white", label="left row")
+    shown = [(p, v) for p, v in zip(placed, values) if p.placed]
+    for p, v in shown:
+        r = max(p.tree.length_m, 0.2) / 2.0
+        ax.add_patch(Circle((p.east_m - e0, p.north_m - n0), r, facecolor=cmap(norm(v)), edgecolor="0.2", lw=0.4))
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     ax.set_xlabel("east from start (m)")
     ax.set_ylabel("north from start (m)")
-    unplaced = sum(not p.placed for p in placed)
-    ax.set_title(title + (f"  ({unplaced} unplaced)" if unplaced else ""))
-    ax.legend(loc="best", fontsize=8)
-    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, label=label)
+    notes = []
+    unplaced = len(placed) - len(shown)
+    if unplaced:
+        notes.append(f"{unplaced} unplaced")
+    over = sum(v > vrange[1] for _, v in shown)
+    if over:
+        notes.append(f"{over} above {vrange[1]:g} m3")
+    ax.set_title(title + (f"  ({', '.join(notes)})" if notes else ""))
+    ax.legend(loc="upper left", fontsize=8)
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, label=label, extend="max" if over else "neither")
     return _png(fig)
 
 

@@ -47,8 +47,10 @@ def register(subparsers) -> None:
     h.add_argument("--max-gap", type=float, default=DEFAULT_MAX_GAP_S, help="longest fix gap bridged, s")
     h.add_argument("--baseline", type=float, default=DEFAULT_BASELINE_M, help="heading baseline, m")
     h.add_argument("--max-hdop", type=float, default=DEFAULT_MAX_HDOP)
-    h.add_argument("--time-offset", type=float, default=0.0, help="added to scan times to get GNSS time, s")
+    h.add_argument("--time-offset", type=float, default=None,
+                   help="added to scan times to get GNSS time, s (default: 0, or run.json's start for NMEA)")
     h.add_argument("--lidar-forward", type=float, default=0.0, help="LiDAR ahead of the antenna, m")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
@@ -63,6 +65,7 @@ class SurveyInputs:
     sources: dict = field(default_factory=dict)
     gnss_dropped: dict = field(default_factory=dict)
     trees_from_log: bool = False
+    time_offset_s: float = 0.0                       # scan time + this = GNSS time
 
 
 # ---- inputs ---------------------------------------------------------------------------------
@@ -90,12 +93,22 @@ def read_fixes(path: Path, topic: str, max_hdop: float) -> tuple[list[Fix], dict
     return log.fixes, dict(log.stats.dropped), f"NMEA log {path}"
 
 
-def _run_gnss(run: Path) -> Path | None:
-    for cand in (run / "bag", run / "gnss.nmea", run / "track.csv"):
-        if cand.exists() and (cand.suffix != "" or _is_bag(cand)):
+def _run_gnss(run: Path) -> Path:
+    """A run folder's GNSS on the clock of its scans: an NMEA log if one was recorded, else track.csv."""
+    for cand in [run / "gnss.nmea", *sorted(run.glob("*.nmea")), run / "track.csv"]:
+        if cand.exists():
             return cand
-    nmea = sorted(run.glob("*.nmea"))
-    return nmea[0] if nmea else None
+    raise ValueError(f"survey: {run} holds no GNSS (gnss.nmea or track.csv); give --gnss")
+
+
+def _run_start_s(run: Path) -> float:
+    """POSIX time of a run folder's t_s = 0 (run.json start_unix_s); NMEA carries UTC."""
+    meta = run / "run.json"
+    if meta.exists():
+        start = json.loads(meta.read_text()).get("start_unix_s")
+        if isinstance(start, (int, float)):
+            return float(start)
+    raise ValueError(f"survey: {run}/run.json has no start_unix_s to put its scan times on the UTC clock")
 
 
 def _truth_facts(run: Path) -> dict:
@@ -107,6 +120,7 @@ def _truth_facts(run: Path) -> dict:
     trees = doc.get("trees", [])
     out = {"planted": {s: sum(1 for t in trees if t.get("side") == s) for s in ("right", "left")}}
     cfg = doc.get("config", {})
+    cfg = cfg.get("orchard", cfg)   # a run's RunConfig nests the orchard layout
     for key, name in (("row_spacing_m", "row_spacing_m"), ("tree_spacing_m", "tree_spacing_m")):
         if isinstance(cfg.get(key), (int, float)):
             out[name] = float(cfg[key])
@@ -114,18 +128,24 @@ def _truth_facts(run: Path) -> dict:
 
 
 def trees_from_scans(log_path: Path, show_progress: bool = True) -> tuple[list[Tree], tuple[float, float] | None, str]:
-    """Run the canopy pipeline on a scan log (run folder, bag or text log)."""
+    """Run the canopy pipeline on a scan log (run folder, bag or NPZ / text log)."""
     from gateway.canopy.pipeline import process_log
-    from gateway.lidar.logs import read_scan_log   # the LiDAR helper's reader for every log format
+    from gateway.lidar.sources import open_log
 
-    log = read_scan_log(log_path)
+    log = open_log(log_path)
     with tqdm(total=len(log), desc="canopy", unit="scan", file=sys.stderr, disable=not show_progress) as bar:
-        result = process_log(log, progress=bar.update)
+        trees = process_log(log, progress=bar.update).trees if len(log) else []
     span = (float(log.t_s[0]), float(log.t_s[-1])) if len(log) else None
-    return result.trees, span, f"scan log {log_path} ({len(log)} scans, {log.skipped} skipped)"
+    return trees, span, f"scan log {log.source or log_path} ({len(log)} scans, {log.skipped} skipped)"
 
 
 def load_inputs(args) -> SurveyInputs:
+    """Trees (tree JSON, or the canopy pipeline on LOG) and GNSS fixes on the same clock.
+
+    A bag gives scans and /fix with the same stamps. A run folder's scans count from 0
+    like its track.csv; an NMEA log there is UTC, so run.json's start time is added to
+    the scan times (unless --time-offset says otherwise).
+    """
     log = Path(args.log) if args.log else None
     if log is not None and not log.exists():
         raise FileNotFoundError(f"survey: {log} does not exist")
@@ -136,19 +156,24 @@ def load_inputs(args) -> SurveyInputs:
         trees = trees_from_json(Path(args.trees))
         sources["trees"] = f"tree JSON {args.trees}"
     elif log is not None:
-        trees, span, sources["trees"] = trees_from_scans(log, show_progress=not getattr(args, "quiet", False))
+        trees, span, sources["trees"] = trees_from_scans(log, show_progress=not args.quiet)
         from_log = True
     else:
         raise ValueError("survey: give a LOG, --trees or --simulate")
     gnss = Path(args.gnss) if args.gnss else None
+    run_folder = log is not None and _is_run_folder(log) and not _is_bag(log)
     if gnss is None and log is not None:
-        gnss = _run_gnss(log) if _is_run_folder(log) and not _is_bag(log) else log if _is_bag(log) else None
+        gnss = _run_gnss(log) if run_folder else log if _is_bag(log) else None
     if gnss is None:
         raise ValueError("survey: no GNSS input; give --gnss (NMEA log, track CSV or bag)")
     fixes, dropped, sources["gnss"] = read_fixes(gnss, args.fix_topic, args.max_hdop)
+    offset = args.time_offset
+    if offset is None:
+        utc_gnss = gnss.suffix.lower() != ".csv"
+        offset = _run_start_s(log) if run_folder and from_log and utc_gnss and not _is_bag(gnss) else 0.0
     facts = _truth_facts(log) if log is not None and log.is_dir() else {}
     return SurveyInputs(trees, fixes, span, facts.get("planted"), facts.get("row_spacing_m"),
-                        facts.get("tree_spacing_m"), sources, dropped, from_log)
+                        facts.get("tree_spacing_m"), sources, dropped, from_log, offset)
 
 
 # ---- outputs --------------------------------------------------------------------------------
@@ -180,9 +205,9 @@ def _write_maps(out: Path, track: Track, placed: list[PlacedTree]) -> list[str]:
 def survey(inputs: SurveyInputs, out: Path, args) -> dict:
     """Place the trees, write table, maps and report; return the report JSON."""
     out.mkdir(parents=True, exist_ok=True)
-    steps = tqdm(total=4, desc="survey", file=sys.stderr, disable=getattr(args, "quiet", False))
+    steps = tqdm(total=4, desc="survey", file=sys.stderr, disable=args.quiet)
     track = Track.from_fixes(inputs.fixes, baseline_m=args.baseline)
-    placed = place_trees(inputs.trees, track, max_gap_s=args.max_gap, time_offset_s=args.time_offset,
+    placed = place_trees(inputs.trees, track, max_gap_s=args.max_gap, time_offset_s=inputs.time_offset_s,
                          forward_m=args.lidar_forward)
     steps.update()
     if inputs.trees_from_log:
@@ -193,7 +218,7 @@ def survey(inputs: SurveyInputs, out: Path, args) -> dict:
     written = _write_maps(out, track, placed)
     steps.update()
     if inputs.scan_span_s is not None:
-        t0, t1 = (t + args.time_offset for t in inputs.scan_span_s)
+        t0, t1 = (t + inputs.time_offset_s for t in inputs.scan_span_s)
         displacement = track.displacement_m(t0, t1)
     else:
         displacement = track.displacement_m()
@@ -221,10 +246,17 @@ def survey(inputs: SurveyInputs, out: Path, args) -> dict:
 
 
 def _simulate(out: Path) -> Path:
-    from sim_plc.orchard import simulate_run   # sprayer may use the simulator; the gateway never does
+    """The default simulated run, plus the NMEA its u-blox would have sent (gnss.nmea)."""
+    from sim_plc import gnss_sim                      # sprayer may use the simulators; the gateway never does
+    from sim_plc.orchard import RunConfig, simulate_run
+
     run = out / "run"
     print(f"survey: simulating the default run into {run}", file=sys.stderr)
-    simulate_run(None, run)
+    config = RunConfig()
+    paths = simulate_run(config, run)
+    epochs, _ = gnss_sim.track_to_epochs(gnss_sim.read_track_csv(paths.track_csv),
+                                         gnss_sim.GnssSimConfig(epoch_s=config.start_unix_s))
+    gnss_sim.write_nmea_log(epochs, run / "gnss.nmea")
     return run
 
 
