@@ -44,7 +44,7 @@ class ScanLog:
     def beams(self) -> int:
         return self.ranges.shape[1]
 
-    def scans(self) -> Iterator[Scan]:
+    def __iter__(self) -> Iterator[Scan]:
         d = self.distance_m if self.distance_m is not None else np.full(len(self), np.nan)
         for i in range(len(self)):
             yield Scan(float(self.t_s[i]), self.ranges[i], float(d[i]))
@@ -68,15 +68,3 @@ def distance_from_speed(t_s: np.ndarray, speed_mps: np.ndarray) -> np.ndarray:
     if len(t) > 1:
         d[1:] = np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))
     return d
-
-
-def log_from_scans(scans: list[Scan], angle_min: float, angle_increment: float,
-                   skipped: int = 0, source: str = "") -> ScanLog:
-    """Stack Scan records (e.g. from a live sensor) into a ScanLog."""
-    if not scans:
-        return ScanLog(np.zeros(0), np.zeros((0, UST10LX_BEAMS), np.float32), angle_min, angle_increment,
-                       skipped=skipped, source=source)
-    d = np.array([s.distance_m for s in scans])
-    return ScanLog(np.array([s.t_s for s in scans]), np.stack([s.ranges for s in scans]).astype(np.float32),
-                   angle_min, angle_increment, None if np.isnan(d).any() else d, skipped=skipped,
-                   source=source)

@@ -102,3 +102,31 @@ def test_an_independent_scip_client_reads_the_simulator():
             assert len(streamed) == 4
         finally:
             laser.close()
+
+
+def test_live_scans_from_the_simulated_orchard_give_the_trees_of_the_log():
+    """Simulator -> SCIP socket -> driver -> streaming pipeline: the same trees as the recorded log."""
+    from dataclasses import replace
+
+    from gateway.canopy.pipeline import StreamingCanopy, process_log
+    from gateway.lidar.scan import ScanLog
+    from sim_plc.orchard.model import OrchardConfig
+    from sim_plc.orchard.run import RunConfig, simulate_scans
+    from sim_plc.orchard.track import Drive
+
+    cfg = replace(RunConfig(), orchard=replace(OrchardConfig(), trees=5, missing_left=(), missing_right=(2,),
+                                               post_after_tree=-1), drive=Drive(speed_variation=0.0))
+    sim = simulate_scans(cfg)
+    recorded = process_log(ScanLog(sim.t_s, sim.ranges, distance_m=sim.distance_m))
+    assert len(recorded.side("left")) == 5 and len(recorded.side("right")) == 4
+    with ScipServer(sim.ranges, realtime=False, loop=False) as srv, UstLidar("127.0.0.1", srv.port) as lidar:
+        stream = StreamingCanopy(lidar.beams, lidar.angle_min, lidar.angle_increment)
+        live = []
+        for k, scan in enumerate(lidar.stream(len(sim.ranges))):
+            live += stream.push(scan.t_s, scan.ranges, k * cfg.drive.speed_mps / 40.0)   # odometry: constant speed
+        live += stream.flush()
+    assert sorted((t.side, t.index) for t in live) == sorted((t.side, t.index) for t in recorded.trees)
+    for got in live:
+        want = next(t for t in recorded.trees if (t.side, t.index) == (got.side, got.index))
+        assert abs(got.start_m - want.start_m) < 1e-6 and abs(got.end_m - want.end_m) < 1e-6
+        assert abs(got.volume_m3 - want.volume_m3) < 1e-3 * want.volume_m3
