@@ -169,8 +169,8 @@ def load_inputs(args) -> SurveyInputs:
     fixes, dropped, sources["gnss"] = read_fixes(gnss, args.fix_topic, args.max_hdop)
     offset = args.time_offset
     if offset is None:
-        utc_gnss = gnss.suffix.lower() != ".csv"
-        offset = _run_start_s(log) if run_folder and from_log and utc_gnss and not _is_bag(gnss) else 0.0
+        utc_gnss = gnss.suffix.lower() != ".csv"   # NMEA and bag stamps are UTC; track.csv counts from 0
+        offset = _run_start_s(log) if run_folder and from_log and utc_gnss else 0.0
     facts = _truth_facts(log) if log is not None and log.is_dir() else {}
     return SurveyInputs(trees, fixes, span, facts.get("planted"), facts.get("row_spacing_m"),
                         facts.get("tree_spacing_m"), sources, dropped, from_log, offset)
@@ -240,6 +240,11 @@ def survey(inputs: SurveyInputs, out: Path, args) -> dict:
     (out / "report.md").write_text(report_to_markdown(rep))
     steps.update()
     steps.close()
+    if placed and len(track) and not any(p.placed for p in placed):
+        t_trees = [p.tree.t_center_s + inputs.time_offset_s for p in placed]
+        doc["clock_warning"] = (f"no tree could be placed: tree times {min(t_trees):.1f}-{max(t_trees):.1f} s, "
+                                f"GNSS {track.t_s[0]:.1f}-{track.t_s[-1]:.1f} s; are they on one clock? "
+                                "(see --time-offset)")
     doc["written"] = ["trees.csv", "trees.geojson", *written, "report.md", "report.json"] + \
         (["trees.json"] if inputs.trees_from_log else [])
     return doc
@@ -279,6 +284,8 @@ def run(args) -> int:
               f"{_fmt(s['tree_volume_l_per_ha'])} l/ha ({_fmt(s['saving_tree_volume_pct'], 1)} % saved)")
     if doc["empty"]:
         print("survey: empty run, no trees detected (the report says so)")
+    if "clock_warning" in doc:
+        print(f"survey: {doc['clock_warning']}", file=sys.stderr)
     if doc["trees_unplaced"]:
         print(f"survey: {doc['trees_unplaced']} tree(s) in GNSS gaps are not on the map")
     print(f"survey: wrote {', '.join(doc['written'])} to {out}")

@@ -112,3 +112,23 @@ def test_missing_gnss_is_a_clear_error(tmp_path, capsys):
     write_inputs(tmp_path)
     rc = cli.main(["survey", "--trees", str(tmp_path / "trees.json"), "--out", str(tmp_path / "o")])
     assert rc == 1 and "no GNSS input" in capsys.readouterr().err
+
+
+def test_trees_on_another_clock_are_flagged(tmp_path, capsys):
+    write_inputs(tmp_path)
+    rc, out = survey(tmp_path, "--time-offset", "-1000000")
+    assert rc == 0
+    assert json.loads((out / "report.json").read_text())["trees_unplaced"] == 24
+    assert "one clock" in capsys.readouterr().err
+
+
+def test_no_fixes_and_no_trees_still_report(tmp_path, capsys):
+    trees_to_json([], tmp_path / "trees.json")
+    (tmp_path / "run.nmea").write_text("$GNGGA,bad*00\n")
+    rc, out = survey(tmp_path)
+    assert rc == 0
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["empty"] and doc["field_facts"]["total_displacement_m"] == 0.0
+    assert doc["extra"]["gnss_dropped"] == {"bad_checksum": 1}
+    assert "No displacement" in (out / "report.md").read_text()
+    assert not (out / "map.json").exists()
