@@ -76,7 +76,8 @@ class _TreeMaker:
 def _log_distance(log: ScanLog) -> np.ndarray:
     if log.distance_m is not None:
         return np.asarray(log.distance_m, float)
-    raise ValueError(f"{log.source or 'log'}: no odometry (distance_m or speed) to place trees along the track")
+    raise ValueError(f"{log.source or 'log'}: no odometry (distance_m, speed or GNSS) to place trees along the "
+                     "track; give the ground speed")
 
 
 def process_log(log: ScanLog, params: CanopyParams = CanopyParams(),

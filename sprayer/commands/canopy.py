@@ -30,6 +30,8 @@ def register(subparsers) -> None:
     pr.add_argument("--slope-threshold", type=int, default=None, help="slope a tree must reach (cells)")
     pr.add_argument("--min-lateral", type=float, default=None, help="nearest canopy distance kept (m)")
     pr.add_argument("--max-lateral", type=float, default=None, help="farthest canopy distance kept (m)")
+    pr.add_argument("--speed-kmh", type=float, default=None,
+                    help="constant ground speed for a log without odometry (no distance, speed or GNSS)")
     pr.add_argument("--no-images", action="store_true", help="skip the plane PNGs")
     pr.set_defaults(func=_process)
 
@@ -80,6 +82,7 @@ def _process(args) -> int:
     from gateway.canopy.pipeline import process_log
     from gateway.canopy.trees import trees_to_csv, trees_to_json
     from gateway.lidar.plainlog import LogError
+    from gateway.lidar.scan import distance_from_speed
     from gateway.lidar.sources import open_log
 
     try:
@@ -88,6 +91,9 @@ def _process(args) -> int:
             log = open_log(args.log, progress=bar.update)
         if len(log) == 0:
             raise LogError(f"{args.log}: no readable scan in the log")
+        if log.distance_m is None and args.speed_kmh is not None:
+            log.speed_mps = np.full(len(log), args.speed_kmh / 3.6)
+            log.distance_m = distance_from_speed(log.t_s, log.speed_mps)
         with tqdm(total=len(log), desc="processing", unit=" scans", file=sys.stderr) as bar:
             result = process_log(log, params, progress=bar.update)
     except (LogError, ValueError) as e:

@@ -65,3 +65,16 @@ def test_unreadable_log_is_refused_naming_it(tmp_path, capsys):
     assert cli.main(["canopy", "process", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert str(bad) in capsys.readouterr().err
     assert not (tmp_path / "o" / "trees.csv").exists()
+
+
+def test_a_log_without_odometry_needs_a_speed(run_dir, tmp_path, capsys):
+    from gateway.lidar.plainlog import read_npz
+    from sim_plc.orchard.logwriters import write_text
+
+    log = read_npz(run_dir / "scans.npz")
+    bare = write_text(tmp_path / "bare.txt", log.t_s, log.ranges, log.angle_min, log.angle_increment)
+    assert cli.main(["canopy", "process", str(bare), "--out", str(tmp_path / "a"), "--no-images"]) == 2
+    assert "no odometry" in capsys.readouterr().err
+    assert cli.main(["canopy", "process", str(bare), "--out", str(tmp_path / "b"), "--no-images",
+                     "--speed-kmh", "6"]) == 0
+    assert "right: 8 trees" in capsys.readouterr().out
