@@ -251,9 +251,14 @@ class SoftPLC:
                 self._resolve_path(lv.path).set(0)
 
     def warm_restart(self) -> None:
-        """Restart: RETAIN variables keep their values, everything else gets its initial value."""
+        """Restart: RETAIN variables and the located memory %MW/%MD/%ML (what OpenPLC's persistent
+        storage saves) keep their values; everything else gets its initial value."""
         with self.lock:
+            memory = [(lv.path, self._resolve_path(lv.path).get()) for lv in self._located
+                      if lv.direction == "memory"]
             self._build_instances(keep_retain=True)
+            for path, value in memory:
+                self._resolve_path(path).set(value)
             self._ticks = 0
             self.fault = None
 

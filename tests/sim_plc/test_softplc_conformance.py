@@ -13,6 +13,10 @@ PROGRAM Main
   END_VAR
 {body}
 END_PROGRAM
+FUNCTION_BLOCK Inner
+  VAR_OUTPUT RETAIN k : INT; END_VAR
+  k := k + 1;
+END_FUNCTION_BLOCK
 CONFIGURATION Config0
   RESOURCE Res0 ON PLC
     TASK t (INTERVAL := {interval}, PRIORITY := 0);
@@ -310,15 +314,17 @@ END_CONFIGURATION
     assert plc.get("s.seen") == 100 + 23      # last slow run at tick 90 ms, after fast at 88 ms
 
 
-def test_retain_survives_warm_restart_only():
-    plc = prog("keep := keep + 1; lose := lose + 1;", "lose : INT; END_VAR\n  VAR RETAIN\n keep : INT;")
+def test_retain_and_located_memory_survive_warm_restart_only():
+    plc = prog("keep := keep + 1; lose := lose + 1; total := total + 0.5; fb();",
+               "lose : INT; fb : Inner; END_VAR\n  VAR RETAIN\n keep : INT; END_VAR\n  VAR\n total AT %MD4 : REAL;")
     plc.scan(5)
     plc.warm_restart()
     assert (plc.get("instance0.keep"), plc.get("instance0.lose")) == (5, 0)
+    assert plc.get("%MD4") == 2.5 and plc.get("instance0.fb.k") == 5   # RETAIN inside an FB too
     assert plc.time_ms == 0
     plc.scan(1)
     plc.cold_restart()
-    assert plc.get("instance0.keep") == 0
+    assert (plc.get("instance0.keep"), plc.get("%MD4"), plc.get("instance0.fb.k")) == (0, 0.0, 0)
 
 
 def test_located_addresses_and_input_image():
