@@ -72,6 +72,8 @@ def read_npz(path: str | Path) -> ScanLog:
     except (OSError, ValueError, zipfile.BadZipFile) as e:
         raise LogError(f"{path}: not a readable NPZ scan log ({e})") from e
     with z:
+        if "format" in z.files and str(z["format"]) != NPZ_FORMAT:
+            raise LogError(f"{path}: NPZ format {str(z['format'])!r}, this reader knows {NPZ_FORMAT!r}")
         missing = [k for k in ("t_s", "ranges", "angle_min", "angle_increment") if k not in z.files]
         if missing:
             raise LogError(f"{path}: NPZ scan log lacks {', '.join(missing)}")

@@ -77,6 +77,10 @@ def test_unreadable_logs_are_refused_naming_file_and_record(tmp_path, scans):
     np.savez(lacking, t_s=t, ranges=r)
     with pytest.raises(LogError, match="lacks angle_min, angle_increment"):
         read_npz(lacking)
+    alien = tmp_path / "alien.npz"
+    np.savez(alien, format=np.array("someone-else/7"), t_s=t, ranges=r, angle_min=A0, angle_increment=DA)
+    with pytest.raises(LogError, match="someone-else/7"):
+        read_npz(alien)
     empty = tmp_path / "folder"
     empty.mkdir()
     with pytest.raises(LogError, match="folder holds no ROS 2 bag"):
