@@ -18,6 +18,7 @@ from gateway.gnss.nmea import Gga, NmeaError, Rmc, Sentence, Vtg, parse_sentence
 # 7 manual and 8 simulator are not measured positions.
 USABLE_QUALITY = frozenset({1, 2, 4, 5})
 DEFAULT_MAX_HDOP = 5.0
+MAX_UNDATED_EPOCHS = 600  # a minute at 10 Hz waiting for a first RMC
 
 
 @dataclass(frozen=True)
@@ -63,10 +64,9 @@ class _Epoch:
 class FixAssembler:
     """Feed parsed sentences in arrival order; get Fix records as epochs complete."""
 
-    def __init__(self, max_hdop: float = DEFAULT_MAX_HDOP, date: dt.date | None = None,
-                 stats: NmeaStats | None = None):
+    def __init__(self, max_hdop: float = DEFAULT_MAX_HDOP, date: dt.date | None = None):
         self.max_hdop = max_hdop
-        self.stats = stats if stats is not None else NmeaStats()
+        self.stats = NmeaStats()
         self._date = date
         self._date_tod: float | None = None  # time of day of the RMC that gave _date
         self._open: _Epoch | None = None
@@ -121,10 +121,9 @@ class FixAssembler:
     def flush(self) -> list[Fix]:
         """Close the open epoch; epochs still without a date are counted as such."""
         out = self._close()
-        if self._undated:
-            for _ in self._undated:
-                self.stats.count("no_date")
-            self._undated.clear()
+        for _ in self._undated:
+            self.stats.count("no_date")
+        self._undated.clear()
         return out
 
     def _close(self) -> list[Fix]:
@@ -132,8 +131,11 @@ class FixAssembler:
         if ep is None:
             return []
         if self._date is None:
-            # GGA carries no date: hold the epoch until an RMC tells it.
+            # GGA carries no date: hold the epoch until an RMC tells it (for a while).
             self._undated.append(ep)
+            if len(self._undated) > MAX_UNDATED_EPOCHS:
+                self._undated.pop(0)
+                self.stats.count("no_date")
             return []
         out = []
         for pending in self._undated + [ep]:
