@@ -126,3 +126,20 @@ def test_a_dead_sector_loses_no_tree():
     assert (log.ranges[:, 880:900] == 0).all()
     for side in ("left", "right"):
         _match(result, truth, side)
+
+
+def test_another_mount_is_measured_with_its_height_and_tilt():
+    from gateway.canopy.params import CanopyParams
+    from sim_plc.orchard.raycast import LidarMount
+
+    cfg = replace(RunConfig(), mount=LidarMount(height_m=1.8, tilt_deg=4.0))
+    sim = simulate_scans(cfg)
+    truth = truth_trees(sim.orchard, cfg, LocalFrame(cfg.origin_lat_deg, cfg.origin_lon_deg))
+    log = ScanLog(sim.t_s, sim.ranges, cfg.mount.angle_min_rad, cfg.mount.angle_increment_rad, sim.distance_m)
+    right = process_log(log, CanopyParams(mount_height_m=1.8, tilt_deg=4.0))
+    wrong = process_log(log)
+    for side in ("left", "right"):
+        good = [f.volume_m3 / t["volume_m3"] - 1 for f, t in _match(right, truth, side)]
+        assert max(map(abs, good)) <= 0.15
+    bad = [f.volume_m3 / t["volume_m3"] - 1 for f, t in _match(wrong, truth, "left")]
+    assert max(map(abs, bad)) > 0.5

@@ -86,7 +86,7 @@ def test_no_sensor_is_a_clear_error():
 
 def test_an_independent_scip_client_reads_the_simulator():
     """hokuyolx (PyPI) speaks SCIP 2.0 to the UST series: time sync, PP, BM, GD and MD all work."""
-    hokuyolx = pytest.importorskip("hokuyolx")
+    import hokuyolx
     r = _ranges()
     with ScipServer(r, realtime=True) as srv:
         laser = hokuyolx.HokuyoLX(addr=("127.0.0.1", srv.port), timeout=3)
