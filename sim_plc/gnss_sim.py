@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 KNOT_MPS = 1852.0 / 3600.0
+COURSE_SPAN = 5
 DEFAULT_EPOCH_S = dt.datetime(2023, 3, 15, 10, 0, 0, tzinfo=dt.timezone.utc).timestamp()
 
 
@@ -161,9 +162,10 @@ def track_to_epochs(track: TrackSamples, cfg: GnssSimConfig = GnssSimConfig()) -
             de, dn = nrng.normal(0.0, cfg.noise_m, 2)
             lat += dn / m_lat
             lon += de / (m_lat * math.cos(math.radians(lat)))
-        j0, j1 = (i, i + 1) if i + 1 < n else (i - 1, i)
+        # A receiver's course comes from Doppler, smooth: take it over +-COURSE_SPAN samples, not noise.
+        j0, j1 = max(i - COURSE_SPAN, 0), min(i + COURSE_SPAN, n - 1)
         course = _course_deg(track.lat_deg[j0], track.lon_deg[j0], track.lat_deg[j1], track.lon_deg[j1]) \
-            if n > 1 else 0.0
+            if j1 > j0 else 0.0
         speed = float(track.speed_mps[i])
         hhmmss, ddmmyy = _utc_fields(cfg.epoch_s + t)
         lost = _inside(t, cfg.no_fix)
