@@ -121,9 +121,9 @@ def _truth_facts(run: Path) -> dict:
     out = {"planted": {s: sum(1 for t in trees if t.get("side") == s) for s in ("right", "left")}}
     cfg = doc.get("config", {})
     cfg = cfg.get("orchard", cfg)   # a run's RunConfig nests the orchard layout
-    for key, name in (("row_spacing_m", "row_spacing_m"), ("tree_spacing_m", "tree_spacing_m")):
+    for key in ("row_spacing_m", "tree_spacing_m"):
         if isinstance(cfg.get(key), (int, float)):
-            out[name] = float(cfg[key])
+            out[key] = float(cfg[key])
     return out
 
 
