@@ -64,11 +64,11 @@ PAPER_CENTRE_M = 2.0
 PAPER_GAPS_M = (0.5, 1.0, 1.5, 2.0)
 
 
-def paper_course(gaps_m: tuple[float, ...] = PAPER_GAPS_M, *, run_in_m: float = 1.5,
-                 run_out_m: float = 1.6, lateral_m: float = 1.5,
+def paper_course(gaps_m: tuple[float, ...] = PAPER_GAPS_M, *, run_in_m: float = 1.0,
+                 run_out_m: float = 0.3, lateral_m: float = 1.5,
                  sides: tuple[str, ...] = SIDES) -> Course:
     """Papers separated by `gaps_m` (edge to edge along the path), after a run-in,
-    ending with a run-out long enough for the spray to stop after the last paper.
+    ending with a short run-out (the rig drives on until the spray has stopped).
 
     The papers take the sides in turn (left, right, left, ...): the spacing along the
     path is the seed's, while on each side consecutive papers are far enough apart

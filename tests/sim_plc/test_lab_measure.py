@@ -125,7 +125,7 @@ def test_plant_with_fixed_delays_and_no_jitter_measures_them_to_one_scan():
     plant.new_pass(course, random.Random(2))
     ts, xs, ms = [], [], []
     cmd = [False] * 10
-    while plant.x < course.length_m:
+    while plant.x < course.length_m + 1.0:      # on until the last spray has stopped
         cmd[2] = any(tg.x_start <= plant.x < tg.x_end for tg in course.targets)
         plant.step(cmd, True)
         ts.append(plant.t)

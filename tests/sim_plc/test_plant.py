@@ -241,7 +241,7 @@ def test_paper_course_follows_the_seed():
     gaps = [round(b.x_start - a.x_end, 3) for a, b in zip(c.targets, c.targets[1:])]
     assert gaps == [0.5, 1.0, 1.5, 2.0]
     assert all(t.z_low == pytest.approx(1.85) and t.z_high == pytest.approx(2.15) for t in c.targets)
-    assert c.length_m > c.targets[-1].x_end + 1.0
+    assert c.length_m > c.targets[-1].x_end
     assert [t.side for t in c.targets] == ["left", "right", "left", "right", "left"]
     assert {t.side for t in paper_course(sides=("right",)).targets} == {"right"}
 
