@@ -1,7 +1,9 @@
 """`sprayer plc ...`: the soft PLC.
 
     sprayer plc check FILE.st [FILE2.st ...]       every diagnostic, exit 1 on errors
-    sprayer plc run FILE.st [...] --port N         real-time scan + Modbus TCP on 127.0.0.1:N
+    sprayer plc run [FILE.st ...] --port N         real-time scan + Modbus TCP on 127.0.0.1:N
+                                                   (no files: the sprayer program of plc/)
+    sprayer plc build --out DIR                    OpenPLC file, S7-1200 sources, exchange map
 
 Each sub-subcommand is one `_register_<name>` function added to ACTIONS.
 """
@@ -41,7 +43,8 @@ def _cmd_check(args) -> int:
 
 def _cmd_run(args) -> int:
     from sim_plc.modbus_server import ModbusPlcServer
-    plc = _load(args.files)
+    from sprayer.plcbuild import SOURCES
+    plc = _load(args.files or SOURCES)
     if plc is None:
         return 1
     try:
@@ -92,14 +95,40 @@ def _register_check(sub) -> None:
 
 def _register_run(sub) -> None:
     p = sub.add_parser("run", help="run ST files in real time and serve OpenPLC's Modbus TCP map")
-    p.add_argument("files", nargs="+", metavar="FILE.st", help="FB library files and the main program file")
+    p.add_argument("files", nargs="*", metavar="FILE.st",
+                   help="FB library files and the main program file (default: the sprayer program in plc/)")
     p.add_argument("--port", type=int, default=502, help="TCP port on 127.0.0.1 (0: any free port)")
     p.add_argument("--s7-port", type=int, default=None, help="also serve S7 (snap7) on this port, as OpenPLC does")
     p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: run until Ctrl-C)")
     p.set_defaults(func=_cmd_run)
 
 
-ACTIONS = [_register_check, _register_run]
+def _cmd_build(args) -> int:
+    from sim_plc.st import StError
+    from sprayer.plcbuild import build as plcbuild
+    try:
+        written = plcbuild.build(args.out)
+        files = plcbuild.load_sources()
+        refreshed = [plcbuild.write_gateway_map()]
+        if plcbuild.update_readme(files):
+            refreshed.append(plcbuild.ROOT / "README.md")
+    except StError as exc:
+        print(str(exc), file=sys.stderr)
+        print(f"{len(exc.errors)} error(s): nothing built", file=sys.stderr)
+        return 1
+    for path in written:
+        print(path)
+    print("refreshed: " + ", ".join(str(p) for p in refreshed))
+    return 0
+
+
+def _register_build(sub) -> None:
+    p = sub.add_parser("build", help="build the sprayer program for OpenPLC and the S7-1200 from plc/")
+    p.add_argument("--out", required=True, help="output folder: OUT/openplc/ and OUT/s7-1200/")
+    p.set_defaults(func=_cmd_build)
+
+
+ACTIONS = [_register_check, _register_run, _register_build]
 
 
 def register(subparsers) -> None:

@@ -98,3 +98,13 @@ def test_scl_sources_use_tia_spellings(out):
     # no local is left without its '#'
     for name in ("step_s", "enable", "want_left", "share_left"):
         assert re.search(rf"(?<![#.\w]){name}\b(?! :)", blocks) is None, name
+
+
+def test_build_command_writes_both_targets_and_refuses_a_bad_source(tmp_path, capsys):
+    from sprayer.cli import main
+    assert main(["plc", "build", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "openplc" / "sprayer.st").is_file() and (tmp_path / "s7-1200" / "02_blocks.scl").is_file()
+    bad = tmp_path / "bad.st"
+    bad.write_text("PROGRAM p\n  VAR x : INT; END_VAR\n  x := y;\nEND_PROGRAM\n")
+    assert main(["plc", "check", str(bad)]) == 1
+    assert f"{bad}:3:8:" in capsys.readouterr().out
