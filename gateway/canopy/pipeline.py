@@ -14,7 +14,7 @@ import numpy as np
 from gateway.canopy.boundaries import BoundaryTracker, detect_segments
 from gateway.canopy.params import CanopyParams
 from gateway.canopy.planes import Plane, build_planes, fill_column
-from gateway.canopy.projection import beam_trig
+from gateway.canopy.projection import ScanProjector, beam_trig
 from gateway.canopy.trees import Tree
 from gateway.canopy.volume import canopy_height, section_volumes, trunk_lateral
 from gateway.lidar.scan import ScanLog
@@ -125,7 +125,7 @@ class StreamingCanopy:
     def __init__(self, beams: int, angle_min: float, angle_increment: float,
                  params: CanopyParams = CanopyParams(), capacity: int = 4096):
         self.p = params
-        self.sin_p, self.cos_p = beam_trig(beams, angle_min, angle_increment, params)
+        self.projector = ScanProjector(*beam_trig(beams, angle_min, angle_increment, params), params)
         self.cap = capacity
         self.cols = {s: np.full((capacity, params.rows), np.inf, np.float32) for s in ("left", "right")}
         self.d = np.zeros(capacity)
@@ -138,7 +138,7 @@ class StreamingCanopy:
     def push(self, t_s: float, ranges: np.ndarray, distance_m: float) -> list[Tree]:
         self.k += 1
         k, i = self.k, self.k % self.cap
-        fill_column(self.cols["right"][i], self.cols["left"][i], ranges, self.sin_p, self.cos_p, self.p)
+        fill_column(self.cols["right"][i], self.cols["left"][i], ranges, self.projector)
         self.d[i], self.t[i] = distance_m, t_s
         if k >= 1:
             self.step[i] = distance_m - self.d[(k - 1) % self.cap]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gateway.canopy.params import CanopyParams
-from gateway.canopy.projection import near_row_cells
+from gateway.canopy.projection import ScanProjector, near_row_cells
 
 
 @dataclass
@@ -57,9 +57,9 @@ def build_planes(ranges: np.ndarray, sin_p: np.ndarray, cos_p: np.ndarray,
 
 
 def fill_column(column_right: np.ndarray, column_left: np.ndarray, ranges: np.ndarray,
-                sin_p: np.ndarray, cos_p: np.ndarray, params: CanopyParams) -> None:
+                projector: ScanProjector) -> None:
     """One scan into one column of each plane, in place (preallocated columns)."""
-    _, row, right, lateral = near_row_cells(ranges, sin_p, cos_p, params)
+    row, right, lateral = projector.cells(ranges)
     column_right.fill(np.inf)
     column_left.fill(np.inf)
     np.minimum.at(column_right, row[right], lateral[right])

@@ -43,3 +43,34 @@ def near_row_cells(ranges: np.ndarray, sin_p: np.ndarray, cos_p: np.ndarray, par
     row = (z.ravel()[idx] * np.float32(1.0 / params.resolution_m)).astype(np.int32)
     np.minimum(row, params.rows - 1, out=row)   # float32 rounding at the top edge
     return idx, row, y.ravel()[idx] > 0, ay.ravel()[idx]
+
+
+class ScanProjector:
+    """near_row_cells for one scan at a time, computed in preallocated buffers (streaming)."""
+
+    def __init__(self, sin_p: np.ndarray, cos_p: np.ndarray, params: CanopyParams):
+        self.sin_p, self.cos_p, self.p = sin_p, cos_p, params
+        n = len(sin_p)
+        self.r = np.empty(n, np.float32)
+        self.y, self.z, self.ay = (np.empty(n, np.float32) for _ in range(3))
+        self.keep, self.tmp = np.empty(n, bool), np.empty(n, bool)
+        self.h = np.float32(params.mount_height_m)
+        self.inv_res = np.float32(1.0 / params.resolution_m)
+
+    def cells(self, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plane row, side (True = right) and lateral distance of the scan's near-row points."""
+        p, r, y, z, ay, keep, tmp = self.p, self.r, self.y, self.z, self.ay, self.keep, self.tmp
+        r[:] = ranges
+        np.multiply(r, self.sin_p, out=y)
+        np.multiply(r, self.cos_p, out=z)
+        np.subtract(self.h, z, out=z)
+        np.abs(y, out=ay)
+        np.greater(r, 0, out=keep)
+        keep &= np.greater_equal(ay, p.min_lateral_m, out=tmp)
+        keep &= np.less_equal(ay, p.max_lateral_m, out=tmp)
+        keep &= np.greater_equal(z, p.min_height_m, out=tmp)
+        keep &= np.less(z, p.plane_height_m, out=tmp)
+        idx = np.flatnonzero(keep)
+        row = (z[idx] * self.inv_res).astype(np.int32)
+        np.minimum(row, p.rows - 1, out=row)
+        return row, y[idx] > 0, ay[idx]

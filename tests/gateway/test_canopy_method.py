@@ -9,7 +9,7 @@ import pytest
 from gateway.canopy.boundaries import BoundaryTracker, detect_segments, moving_sum, slope
 from gateway.canopy.params import CanopyParams
 from gateway.canopy.planes import build_planes, fill_column, section_edges
-from gateway.canopy.projection import beam_trig, near_row_cells, polar_to_cartesian
+from gateway.canopy.projection import ScanProjector, beam_trig, near_row_cells, polar_to_cartesian
 from gateway.canopy.trees import Tree, trees_from_json, trees_to_csv, trees_to_json
 from gateway.canopy.volume import canopy_height, section_volumes, trunk_lateral
 from gateway.lidar.scan import UST10LX_ANGLE_INCREMENT, UST10LX_ANGLE_MIN, UST10LX_BEAMS
@@ -61,8 +61,9 @@ def test_planes_keep_the_nearest_point_per_cell_and_match_scan_by_scan():
     r[rng.random(r.shape) < 0.1] = 0
     planes = build_planes(r, SIN, COS, P)
     right, left = np.empty(P.rows, np.float32), np.empty(P.rows, np.float32)
+    projector = ScanProjector(SIN, COS, P)
     for k in range(len(r)):
-        fill_column(right, left, r[k], SIN, COS, P)
+        fill_column(right, left, r[k], projector)
         np.testing.assert_array_equal(right, planes["right"].near_m[k])
         np.testing.assert_array_equal(left, planes["left"].near_m[k])
     # brute force for one scan
