@@ -19,6 +19,7 @@ from gateway.lidar import scip
 from gateway.lidar.scan import Scan
 
 DEFAULT_PORT = 10940
+MAX_FRAMES_BEFORE_ANSWER = 400   # stream frames still in flight after a command (10 s at 40 Hz)
 
 
 class LidarConnectionError(ConnectionError):
@@ -235,7 +236,7 @@ class UstLidar:
 
     def _request(self, cmd: str, ok: tuple[str, ...] | None = None) -> scip.Response:
         self._send(cmd)
-        while True:
+        for _ in range(MAX_FRAMES_BEFORE_ANSWER):
             raw = self._next_frame()
             try:
                 resp = scip.parse_frame(raw)
@@ -247,3 +248,5 @@ class UstLidar:
             if ok is not None and resp.status not in ok:
                 raise LidarConnectionError(f"LiDAR at {self.host}:{self.port}: {cmd} answered status {resp.status}")
             return resp
+        raise LidarConnectionError(f"LiDAR at {self.host}:{self.port}: no answer to {cmd} "
+                                   f"in {MAX_FRAMES_BEFORE_ANSWER} frames")
