@@ -11,8 +11,10 @@ from dataclasses import dataclass
 from gateway.plc.link import PlcLink, PlcLinkError
 
 VALID, GONE, FUTURE = 1, 2, 3
-WINDOW = ("log_win_status", "log_win_seq", "log_win_time_ms", "log_win_flow_lph", "log_win_pressure_bar",
-          "log_win_left_l", "log_win_right_l", "log_win_valves", "log_win_mode", "log_win_alarms")
+# one contiguous block of the map (%MD22-%MD33): read in one request, never torn across scans
+WINDOW = ("log_head_seq", "log_oldest_seq", "log_win_seq", "log_win_status", "log_win_time_ms",
+          "log_win_flow_lph", "log_win_pressure_bar", "log_win_left_l", "log_win_right_l",
+          "log_win_valves", "log_win_mode", "log_win_alarms")
 
 
 @dataclass(frozen=True)
@@ -66,9 +68,8 @@ class FlowLogReader:
         while seq <= head:
             status, w = self._fetch(seq)
             if status == GONE:                # overwritten while we read
-                now_oldest = self.link.read(["log_oldest_seq"])["log_oldest_seq"]
-                gaps.append(Gap(seq, now_oldest - 1))
-                seq = now_oldest
+                gaps.append(Gap(seq, w["log_oldest_seq"] - 1))
+                seq = w["log_oldest_seq"]
                 continue
             if status != VALID:
                 break

@@ -117,13 +117,27 @@ class ModbusLink:
         return out
 
     def write(self, values: dict[str, object]) -> None:
+        """Write by name; variables in adjacent registers go in one request."""
+        encoded = []
         for name, value in values.items():
             e = self.exchange[name]
             if e.writer != "gateway":
                 raise PlcLinkError(f"{name} ({e.address}) is written by the {e.writer}, not the gateway")
-            what = f"writing {name} ({e.address}, holding {e.modbus_address})"
-            regs = encode(e, value)
-            self._request(lambda: self.client.write_registers(e.modbus_address, regs), what)
+            encoded.append((e, encode(e, value)))
+        encoded.sort(key=lambda item: item[0].modbus_address)
+        runs: list[tuple[list[Entry], list[int]]] = []
+        for e, regs in encoded:
+            if runs:
+                last = runs[-1][0][-1]
+                nxt = last.modbus_address + last.modbus_count
+                if e.modbus_address == nxt and len(runs[-1][1]) + len(regs) <= MAX_REGISTERS:
+                    runs[-1][0].append(e)
+                    runs[-1][1].extend(regs)
+                    continue
+            runs.append(([e], list(regs)))
+        for entries, regs in runs:
+            what = f"writing {', '.join(e.name for e in entries)} (holding {entries[0].modbus_address}..)"
+            self._request(lambda: self.client.write_registers(entries[0].modbus_address, regs), what)
 
     def close(self) -> None:
         self.client.close()

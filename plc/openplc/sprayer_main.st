@@ -68,20 +68,21 @@ PROGRAM sprayer_main
     st_alarms AT %MW13 : WORD;            (* alarm bits (FB_Sprayer ALM_) *)
     st_mode AT %MW14 : INT;               (* active mode: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
     st_valves AT %MW15 : WORD;            (* valves: bits 0-4 left, 8-12 right, 15 main *)
-    log_win_status AT %MW16 : INT;        (* 0 none asked, 1 valid, 2 overwritten (gap), 3 not yet *)
-    log_win_valves AT %MW17 : WORD;       (* log record: valves *)
-    log_win_mode AT %MW18 : INT;          (* log record: active mode *)
-    log_win_alarms AT %MW19 : WORD;       (* log record: alarms *)
     st_pressure_bar AT %MD20 : REAL;      (* supply pressure, bar *)
     st_flow_lph AT %MD21 : REAL;          (* flow, l/h *)
+    (* the flow-log window: %MD22-%MD33 in one block, so one request reads it whole *)
     log_head_seq AT %MD22 : UDINT;        (* newest flow-log record *)
     log_oldest_seq AT %MD23 : UDINT;      (* oldest flow-log record still held *)
-    log_win_seq AT %MD24 : UDINT;         (* log record: sequence number *)
-    log_win_time_ms AT %MD25 : UDINT;     (* log record: PLC uptime, ms *)
-    log_win_flow_lph AT %MD26 : REAL;     (* log record: flow, l/h *)
-    log_win_pressure_bar AT %MD27 : REAL; (* log record: pressure, bar *)
-    log_win_left_l AT %MD28 : REAL;       (* log record: litres left since start-up *)
-    log_win_right_l AT %MD29 : REAL;      (* log record: litres right since start-up *)
+    log_win_seq AT %MD24 : UDINT;         (* the request this window answers *)
+    log_win_status AT %MD25 : DINT;       (* 0 none asked, 1 valid, 2 overwritten (gap), 3 not yet *)
+    log_win_time_ms AT %MD26 : UDINT;     (* log record: PLC uptime, ms *)
+    log_win_flow_lph AT %MD27 : REAL;     (* log record: flow, l/h *)
+    log_win_pressure_bar AT %MD28 : REAL; (* log record: pressure, bar *)
+    log_win_left_l AT %MD29 : REAL;       (* log record: litres left since start-up *)
+    log_win_right_l AT %MD30 : REAL;      (* log record: litres right since start-up *)
+    log_win_valves AT %MD31 : UDINT;      (* log record: valves, bits as st_valves *)
+    log_win_mode AT %MD32 : DINT;         (* log record: active mode *)
+    log_win_alarms AT %MD33 : UDINT;      (* log record: alarm bits *)
   END_VAR
   (* --- totals: %ML is what OpenPLC persists across a power cycle --- *)
   VAR
@@ -161,16 +162,16 @@ PROGRAM sprayer_main
   st_flow_lph := sprayer.flow_lph;
   log_head_seq := sprayer.log_head_seq;
   log_oldest_seq := sprayer.log_oldest_seq;
-  log_win_status := sprayer.log_win_status;
+  log_win_status := INT_TO_DINT(sprayer.log_win_status);
   log_win_seq := sprayer.log_win.seq;
   log_win_time_ms := sprayer.log_win.time_ms;
   log_win_flow_lph := sprayer.log_win.flow_lph;
   log_win_pressure_bar := sprayer.log_win.pressure_bar;
   log_win_left_l := sprayer.log_win.left_l;
   log_win_right_l := sprayer.log_win.right_l;
-  log_win_valves := sprayer.log_win.valves;
-  log_win_mode := sprayer.log_win.mode;
-  log_win_alarms := sprayer.log_win.alarms;
+  log_win_valves := WORD_TO_UDINT(sprayer.log_win.valves);
+  log_win_mode := INT_TO_DINT(sprayer.log_win.mode);
+  log_win_alarms := WORD_TO_UDINT(sprayer.log_win.alarms);
 END_PROGRAM
 
 CONFIGURATION Config0
