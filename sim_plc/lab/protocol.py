@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -105,7 +105,7 @@ def events_of_pass(trace: PassTrace, params: PlantParams) -> tuple[list[TargetEv
         evs, sp = measure_targets(trace.t, trace.x, trace.spray[side], side_targets, bits)
         spurious += sp
         for i, ev in zip(idx, evs):
-            found[i] = ev
+            found[i] = replace(ev, target=i)      # the side's index -> the course's
     return [found[i] for i in range(len(targets))], spurious
 
 

@@ -27,6 +27,7 @@ MODE_OFF, MODE_CONVENTIONAL, MODE_SENSOR = 0, 1, 2
 SOURCE_OPTICAL = 1
 SIDES = ("left", "right")
 MAX_RUN_ON_S = 5.0  # a pass waits at most this long after the course for the spray to stop
+REPORT_MARGIN_M = 0.2  # past the last sensor report moved to the nozzles, before a pass may end
 
 
 def program_sources(task_ms: float | None = None) -> list[Path]:
@@ -131,7 +132,7 @@ class LabRig:
 
     def run_pass(self, course: Course, rng: random.Random, *, wait_spray_stop: bool = True,
                  detail: bool = False) -> PassTrace:
-        """Drive the course from x = 0 to its end (and until the spray stops, if asked)."""
+        """Drive the course from x = 0 to its end (and on until the spray stops, if asked)."""
         # the PLC must see every target for at least one scan
         validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
         plant = self.plant
@@ -140,7 +141,11 @@ class LabRig:
         if detail:
             rec.update(optical_left=[], valve_cmd_left=[], valve_open_left=[], pipe_bar_left=[])
         limit = round((course.length_m / (self.params.speed_mps * 0.7) + MAX_RUN_ON_S) / self.tick_s)
-        self._drive(limit, rec, course.length_m, wait_spray_stop)
+        # when waiting for the spray to stop, first let the last sensor report reach the
+        # nozzles (the PLC may still hold a valve command for it); else stop at the course end
+        end_x = max(course.length_m, plant.reported_until_x + REPORT_MARGIN_M) if wait_spray_stop \
+            else course.length_m
+        self._drive(limit, rec, end_x, wait_spray_stop)
         return PassTrace(course, self.params.speed_mps, list(plant.latencies),
                          np.array(rec["t"]), np.array(rec["x"]),
                          {"left": np.array(rec["left"], dtype=np.int64),

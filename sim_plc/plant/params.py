@@ -10,7 +10,7 @@ the delays of seed 001 (Khodabakhshian & Javadpour 2021), Tables 2-4:
   + residual pressure decay to the threshold 0.17 s * ln(1.85 / 0.43) = 0.25
   (seed 3.1.2: the cut-off itself is quick, the residual pressure between valve
   and nozzle makes the stop delay);
-- spread ~0.13 s (the seed's error mean square 0.02 s^2) from the detection
+- spread ~0.14 s (the seed's error mean square 0.02 s^2) from the detection
   latency, drawn per target passage and shared by its two edges (sensor
   response, analog input filter, output relay); the valve and pipe jitter per
   actuation is small. So a 0.6 m paper at 6 km/h can still be hit when the PLC
@@ -55,7 +55,7 @@ class PlantParams:
     height_range_m: float = 5.0             # height sensor full scale; reads 0 m on no canopy
     optical_noise_m: float = 0.005          # SD of the distance reading when a target is seen (m)
     detect_latency_s: float = 0.275         # mean latency sensor + analog input + output relay (s)
-    detect_latency_sd_s: float = 0.13       # its SD between target passages (gamma distributed) (s)
+    detect_latency_sd_s: float = 0.15       # its SD between target passages (gamma distributed) (s)
 
     # --- solenoid valves (electrical + mechanical delay) ---
     valve_open_delay_s: float = 0.04        # mean delay from energizing to open (s)

@@ -113,6 +113,9 @@ class SprayerPlant:
         for t, lat in zip(course.targets, self.latencies):
             shift = lat * p.speed_mps - p.sensor_ahead_m      # nozzle position when it is reported
             views[t.side].append((t.x_start + shift, t.x_end + shift, t))
+        # the nozzle position at which the last target has been reported and left behind
+        self.reported_until_x = max((it[1] for v in views.values() for it in v), default=-math.inf) \
+            + p.sensor_ahead_m
         self._view_left = _SideView(views["left"])
         self._view_right = _SideView(views["right"])
 

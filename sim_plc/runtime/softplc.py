@@ -82,6 +82,7 @@ class SoftPLC:
         intervals = [t.interval_ms for t in model.tasks] or [10]
         self.tick_ms = reduce(math.gcd, intervals)
         self._ticks = 0
+        self._target_ms = 0.0
         self.fault: PlcFault | None = None
         self._located = self._collect_located()
         self._input_slots = {lv.address: i for i, lv in enumerate(v for v in self._located if v.direction == "input")}
@@ -216,8 +217,11 @@ class SoftPLC:
                 self._enter_fault(exc)
 
     def advance(self, seconds: float) -> None:
-        """Run ticks until `seconds` more of virtual time have passed."""
-        self.scan(int(round(seconds * 1000.0 / self.tick_ms)))
+        """Run ticks until `seconds` more of virtual time have passed. A step that is not a
+        whole number of ticks carries its remainder over to the next call, so many short
+        steps (40 Hz scans on a 10 ms task) keep the virtual clock in step with their sum."""
+        self._target_ms = max(self._target_ms, float(self.time_ms)) + seconds * 1000.0
+        self.scan(int(math.floor((self._target_ms - self.time_ms) / self.tick_ms + 1e-9)))
 
     def _enter_fault(self, exc: BaseException) -> None:
         span = None
@@ -260,6 +264,7 @@ class SoftPLC:
             for path, value in memory:
                 self._resolve_path(path).set(value)
             self._ticks = 0
+            self._target_ms = 0.0
             self.fault = None
 
     def cold_restart(self) -> None:
@@ -267,6 +272,7 @@ class SoftPLC:
             self.ns["G"] = self.ns["C__GLOBALS"]()
             self._build_instances(keep_retain=False)
             self._ticks = 0
+            self._target_ms = 0.0
             self.fault = None
 
     # ------------------------------------------------------------ value access
