@@ -430,3 +430,13 @@ def test_runaway_loop_faults_instead_of_hanging():
     plc.scan()
     assert plc.fault is not None and "watchdog" in plc.fault.message
     assert plc.fault.line in (5, 6)
+
+
+def test_advance_carries_the_remainder_of_steps_shorter_than_a_tick():
+    plc = SoftPLC.from_source("PROGRAM counter VAR n : DINT; END_VAR n := n + 1; END_PROGRAM")
+    for _ in range(40):                      # 40 steps of 25 ms on a 10 ms task = 1 s
+        plc.advance(0.025)
+    assert plc.time_ms == 1000 and plc.get("instance0.n") == 100
+    plc.warm_restart()
+    plc.advance(0.025)
+    assert plc.time_ms == 20

@@ -1,0 +1,38 @@
+"""The gateway's live duty: every LiDAR scan becomes per-section setpoints
+written to the PLC, with the ground speed and a heartbeat, so FB_Sprayer
+follows the LiDAR while the gateway is alive and falls back to its optical
+sensors when it is not."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gateway.canopy.params import CanopyParams
+from gateway.canopy.projection import ScanProjector, beam_trig
+from gateway.plc.link import PlcLink
+from gateway.setpoints import Boom, SectionSetpoints, section_setpoints
+
+
+class LidarFeed:
+    def __init__(self, link: PlcLink, beams: int, angle_min: float, angle_increment: float,
+                 params: CanopyParams = CanopyParams(), boom: Boom = Boom(), lidar_ahead_m: float = 0.0):
+        if not (lidar_ahead_m >= 0.0 and math.isfinite(lidar_ahead_m)):
+            raise ValueError(f"lidar_ahead_m must be a distance >= 0 m, got {lidar_ahead_m}")
+        self.link, self.params, self.boom = link, params, boom
+        self.projector = ScanProjector(*beam_trig(beams, angle_min, angle_increment, params), params)
+        self.heartbeat = 0
+        self.pushed = 0
+        link.write({"cfg_lidar_ahead_m": lidar_ahead_m})
+
+    def push(self, ranges: np.ndarray, speed_mps: float) -> SectionSetpoints:
+        """One scan: compute its setpoints and write them, the speed and a new heartbeat."""
+        rows, right, lateral = self.projector.cells(ranges)
+        sp = section_setpoints(rows, right, lateral, self.params, self.boom)
+        self.heartbeat = (self.heartbeat + 1) & 0xFFFF
+        values = sp.as_plc_values()
+        values["cmd_speed_mps"] = speed_mps if math.isfinite(speed_mps) and speed_mps >= 0 else 0.0
+        values["gw_heartbeat"] = self.heartbeat
+        self.link.write(values)
+        self.pushed += 1
+        return sp

@@ -1,0 +1,92 @@
+"""A scan through the gateway's LiDAR feed reaches the sprayer program over
+real Modbus TCP and opens the sections whose bands see canopy."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gateway.canopy.params import CanopyParams
+from gateway.lidar.scan import UST10LX_ANGLE_INCREMENT, UST10LX_ANGLE_MIN, UST10LX_BEAMS
+from gateway.lidar_feed import LidarFeed
+from gateway.plc.link import ModbusLink
+from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.runtime import SoftPLC
+
+ROOT = Path(__file__).resolve().parents[2]
+SOURCES = [*sorted((ROOT / "plc" / "lib").glob("*.st")), ROOT / "plc" / "openplc" / "sprayer_main.st"]
+
+
+def scan_with_canopy(z_lo: float, z_hi: float, lateral: float, side: float) -> np.ndarray:
+    """Ranges of a UST-10LX 2.05 m up whose beams hit a vertical canopy face."""
+    p = CanopyParams()
+    phi = UST10LX_ANGLE_MIN + UST10LX_ANGLE_INCREMENT * np.arange(UST10LX_BEAMS)
+    r = np.zeros(UST10LX_BEAMS, np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rr = lateral / np.abs(np.sin(phi))
+    z = p.mount_height_m - rr * np.cos(phi)
+    hit = (np.sign(np.sin(phi)) == side) & (z >= z_lo) & (z <= z_hi) & (rr < 10)
+    r[hit] = rr[hit]
+    return r
+
+
+@pytest.fixture
+def rig():
+    plc = SoftPLC.from_files(SOURCES)
+    with ModbusPlcServer(plc, port=0) as server:
+        link = ModbusLink(port=server.port)
+        # hardware: switch on, e-stop healthy, 3 bar (4-20 mA over 0-24 mA counts)
+        plc.set("%IX0.0", True)
+        plc.set("%IX0.1", True)
+        plc.set("%IW0", round((4 + 16 * 0.3) / 24 * 65535))
+        plc.set("%IW2", 65535)
+        plc.set("%IW3", 65535)
+        link.write({"cmd_mode": 2, "cmd_source": 0})
+        plc.advance(1.0)                                # the pressure guard's settle time
+        yield plc, link
+        link.close()
+
+
+def test_scan_with_canopy_on_the_right_opens_the_right_sections(rig):
+    plc, link = rig
+    feed = LidarFeed(link, UST10LX_BEAMS, UST10LX_ANGLE_MIN, UST10LX_ANGLE_INCREMENT)
+    ranges = scan_with_canopy(0.6, 1.6, 1.25, side=+1.0)   # 1.05 m deep: 100 %
+    for _ in range(40):                                 # one second at 40 Hz
+        sp = feed.push(ranges, 1.5)
+        plc.advance(0.025)
+    assert sp.mask_right == 0b011 and sp.mask_left == 0
+    coils = link.read([f"do_sec_right_{k}" for k in range(1, 6)] + ["do_sec_left_1", "st_status"])
+    assert [coils[f"do_sec_right_{k}"] for k in range(1, 6)] == [True, True, False, False, False]
+    assert coils["do_sec_left_1"] is False
+    assert coils["st_status"] & link.exchange.status_bits["STS_SOURCE_LIDAR"]
+
+
+def test_when_the_feed_stops_the_plc_falls_back_to_optical(rig):
+    plc, link = rig
+    feed = LidarFeed(link, UST10LX_BEAMS, UST10LX_ANGLE_MIN, UST10LX_ANGLE_INCREMENT)
+    for _ in range(20):
+        feed.push(scan_with_canopy(0.6, 3.5, 1.2, side=-1.0), 1.5)
+        plc.advance(0.025)
+    assert link.read(["do_sec_left_5"])["do_sec_left_5"] is True
+    plc.advance(0.5)                                    # gateway silent: optical sees nothing
+    status = link.read(["st_status", "do_sec_left_5"])
+    assert not status["st_status"] & link.exchange.status_bits["STS_SOURCE_LIDAR"]
+    assert status["do_sec_left_5"] is False
+
+
+def test_negative_lidar_offset_is_refused(rig):
+    _, link = rig
+    with pytest.raises(ValueError, match="lidar_ahead_m"):
+        LidarFeed(link, UST10LX_BEAMS, UST10LX_ANGLE_MIN, UST10LX_ANGLE_INCREMENT, lidar_ahead_m=-1)
+
+
+def test_a_thin_canopy_gets_a_proportionally_short_pwm_duty(rig):
+    plc, link = rig
+    feed = LidarFeed(link, UST10LX_BEAMS, UST10LX_ANGLE_MIN, UST10LX_ANGLE_INCREMENT)
+    ranges = scan_with_canopy(0.6, 1.0, 1.9, side=+1.0)   # 0.4 m deep: 40 %
+    on = 0
+    for i in range(120):                                   # three 1 s PWM periods
+        sp = feed.push(ranges, 1.5)
+        plc.advance(0.025)
+        on += link.read(["do_sec_right_1"])["do_sec_right_1"]
+    assert sp.rates_right[0] == pytest.approx(40.0, abs=0.5)
+    assert on / 120 == pytest.approx(0.40, abs=0.05)
