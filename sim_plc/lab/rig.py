@@ -66,13 +66,13 @@ def _port(plc, name: str):
 
 @dataclass
 class PassTrace:
-    """One pass of the plant along a course, scan by scan."""
+    """One pass of the plant along a course, plant step by plant step (t, x, spray)."""
     course: Course
     speed_mps: float
     latencies: list[float]                # detection latency of each target passage (s)
     t: np.ndarray
     x: np.ndarray
-    spray: dict[str, np.ndarray]          # side -> spray bit mask per scan
+    spray: dict[str, np.ndarray]          # side -> spray bit mask per plant step
     litres_plant: float                   # what the nozzles really gave (l)
     detail: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -84,6 +84,7 @@ class LabRig:
         self.plc = plc
         self.params = params
         self.tick_s = float(plc.tick_s)
+        self._ports: dict[str, tuple] = {}
         n = params.sections
         self._outs = [_port(plc, f"do_sec_{side}_{k}")[0] for side in SIDES for k in range(1, n + 1)]
         self._main = _port(plc, "do_main_valve")[0]
@@ -107,11 +108,17 @@ class LabRig:
         self.params = self.plant.params = replace(self.params, speed_mps=speed_mps)
         return self.params
 
+    def _cached_port(self, name: str):
+        port = self._ports.get(name)
+        if port is None:
+            port = self._ports[name] = _port(self.plc, name)
+        return port
+
     def set(self, name: str, value) -> None:
-        _port(self.plc, name)[1](value)
+        self._cached_port(name)[1](value)
 
     def get(self, name: str):
-        return _port(self.plc, name)[0]()
+        return self._cached_port(name)[0]()
 
     def configure(self, *, mode: int, compensate: bool, open_s: float = 0.0, close_s: float = 0.0) -> None:
         if open_s < 0 or close_s < 0:
