@@ -43,6 +43,8 @@ FUNCTION_BLOCK FB_LookAhead
     x_min : LREAL;
     m_on : WORD;
     m_off : WORD;
+    prev_on : WORD;                (* m_on and m_off of the previous call, for their edges *)
+    prev_off : WORD;
     i : INT;
     idx : INT;
   END_VAR
@@ -91,8 +93,12 @@ FUNCTION_BLOCK FB_LookAhead
     IF q_pos[idx] <= x_on THEN m_on := q_mask[idx]; END_IF;
     IF q_pos[idx] <= x_off THEN m_off := q_mask[idx]; END_IF;
   END_FOR;
-  (* an open section closes by the closing look-point, a closed one opens by the opening one *)
-  mask_out := (mask_out AND m_off) OR ((NOT mask_out) AND m_on);
+  (* a section opens when canopy reaches the opening look-point and closes when its end
+     reaches the closing look-point: edges, not levels, because with different leads the
+     two look-points disagree for a while at each edge (a level rule would chatter) *)
+  mask_out := (mask_out OR (m_on AND NOT prev_on)) AND NOT (prev_off AND NOT m_off);
+  prev_on := m_on;
+  prev_off := m_off;
 
   (* entries behind both look-points are history: fold them into base *)
   x_min := MIN(x_on, x_off);

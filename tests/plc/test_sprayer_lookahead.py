@@ -30,6 +30,7 @@ def drive_past_tree(rig: Rig, speed_kmh: float, *, compensate: bool, open_s=0.25
     x = 0.0                              # sensor position when this scan samples its inputs
     opened = closed = seen = lost = None
     others = False
+    edges, was_open = 0, False
     while x < CANOPY[1] + AHEAD + 1.0:
         canopy = CANOPY[0] <= x <= CANOPY[1]
         if canopy and seen is None:
@@ -41,11 +42,14 @@ def drive_past_tree(rig: Rig, speed_kmh: float, *, compensate: bool, open_s=0.25
         nozzle = x - AHEAD
         left = rig.valves("left")
         others |= any(left[3:]) or any(rig.valves("right"))
+        edges += all(left[:3]) != was_open
+        was_open = all(left[:3])
         if opened is None and all(left[:3]):
             opened = nozzle
         if opened is not None and closed is None and not any(left[:3]):
             closed = nozzle
         x += v * tick
+    assert edges == 2, f"the sections must open once and close once, switched {edges} times"
     return opened, closed, seen, lost, others, v * tick
 
 
