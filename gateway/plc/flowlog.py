@@ -37,47 +37,68 @@ class Gap:
 
 
 class FlowLogReader:
+    """step() makes one exchange with the PLC and never waits, so it can run in a
+    loop that also scans the PLC; poll() repeats it until the reader has caught up."""
+
     def __init__(self, link: PlcLink, last_seq: int = 0, answer_timeout_s: float = 1.0):
         self.link = link
         self.last_seq = last_seq          # newest record already stored
+        self.pending: int | None = None   # request written, answer not yet seen
         self.answer_timeout_s = answer_timeout_s
+        self.head = 0
 
-    def _fetch(self, seq: int) -> tuple[int, dict]:
-        """Ask for one record; the window echoes the request it answers in log_win_seq."""
-        self.link.write({"log_req_seq": seq})
-        deadline = time.monotonic() + self.answer_timeout_s
-        while True:
-            w = self.link.read(WINDOW)
-            if w["log_win_seq"] == seq and w["log_win_status"] != 0:
-                return w["log_win_status"], w
-            if time.monotonic() > deadline:
-                raise PlcLinkError(f"PLC did not answer flow-log request {seq} within {self.answer_timeout_s} s")
-            time.sleep(0.002)
-
-    def poll(self) -> tuple[list[FlowRecord], list[Gap]]:
-        """Everything new since the last poll."""
-        records, gaps = [], []
-        ring = self.link.read(["log_head_seq", "log_oldest_seq"])
-        head, oldest = ring["log_head_seq"], ring["log_oldest_seq"]
+    def _ask(self, w: dict, gaps: list[Gap]) -> None:
+        head, oldest = w["log_head_seq"], w["log_oldest_seq"]
         if head < self.last_seq:              # the PLC restarted: its sequence began again
             self.last_seq = 0
         seq = self.last_seq + 1
-        if head and seq < oldest:
+        if seq > head:
+            return
+        if seq < oldest:                      # overwritten before we could read them
             gaps.append(Gap(seq, oldest - 1))
+            self.last_seq = oldest - 1
             seq = oldest
-        while seq <= head:
-            status, w = self._fetch(seq)
-            if status == GONE:                # overwritten while we read
+        self.link.write({"log_req_seq": seq})
+        self.pending = seq
+
+    def step(self) -> tuple[list[FlowRecord], list[Gap]]:
+        records: list[FlowRecord] = []
+        gaps: list[Gap] = []
+        w = self.link.read(WINDOW)
+        self.head = w["log_head_seq"]
+        seq = self.pending
+        if seq is not None:
+            if w["log_win_seq"] != seq or w["log_win_status"] == 0:
+                return records, gaps          # the PLC has not scanned since we asked
+            self.pending = None
+            if w["log_win_status"] == VALID:
+                records.append(FlowRecord(w["log_win_seq"], w["log_win_time_ms"], w["log_win_flow_lph"],
+                                          w["log_win_pressure_bar"], w["log_win_left_l"], w["log_win_right_l"],
+                                          w["log_win_valves"], w["log_win_mode"], w["log_win_alarms"]))
+                self.last_seq = seq
+            elif w["log_win_status"] == GONE:  # overwritten while we asked
                 gaps.append(Gap(seq, w["log_oldest_seq"] - 1))
-                seq = w["log_oldest_seq"]
-                continue
-            if status != VALID:
-                break
-            records.append(FlowRecord(w["log_win_seq"], w["log_win_time_ms"], w["log_win_flow_lph"],
-                                      w["log_win_pressure_bar"], w["log_win_left_l"], w["log_win_right_l"],
-                                      w["log_win_valves"], w["log_win_mode"], w["log_win_alarms"]))
-            self.last_seq = seq
-            seq += 1
-        if gaps and not records:
-            self.last_seq = max(self.last_seq, gaps[-1].last_missing)
+                self.last_seq = w["log_oldest_seq"] - 1
+        self._ask(w, gaps)
         return records, gaps
+
+    def caught_up(self) -> bool:
+        return self.pending is None and self.last_seq >= self.head
+
+    def poll(self) -> tuple[list[FlowRecord], list[Gap]]:
+        """Everything new since the last poll (blocking: the PLC scans meanwhile)."""
+        records: list[FlowRecord] = []
+        gaps: list[Gap] = []
+        deadline = time.monotonic() + self.answer_timeout_s
+        while True:
+            r, g = self.step()
+            records += r
+            gaps += g
+            if r or g:
+                deadline = time.monotonic() + self.answer_timeout_s
+            if self.caught_up():
+                return records, gaps
+            if time.monotonic() > deadline:
+                raise PlcLinkError(f"PLC did not answer flow-log request {self.pending} "
+                                   f"within {self.answer_timeout_s} s")
+            time.sleep(0.002)

@@ -8,7 +8,9 @@
    edge lands on the canopy edge. Being shifted by distance, not by time,
    a change of speed does not move the edges. A lead longer than ahead_m
    cannot be honoured (the sensor has not seen that far): it is limited to
-   ahead_m and lead_limited says so. *)
+   ahead_m and lead_limited says so. The rate setpoints seen with the
+   canopy travel in the same queue, so each section sprays the rate of the
+   canopy in front of its nozzle, not of the canopy the sensor sees now. *)
 FUNCTION_BLOCK FB_LookAhead
   VAR_INPUT
     mask_in : WORD;                (* sections the sensor sees canopy for *)
@@ -16,20 +18,30 @@ FUNCTION_BLOCK FB_LookAhead
     ahead_m : REAL;                (* sensor ahead of the nozzles, m *)
     lead_on_m : REAL;              (* open this far before the canopy edge, m *)
     lead_off_m : REAL;             (* close this far before the canopy end, m *)
+    rates_in : T_SectionRates;     (* rate setpoint per section with that canopy, % *)
+    n_sections : INT := 5;         (* sections in use (rates compared 1..n_sections) *)
   END_VAR
   VAR_OUTPUT
     mask_out : WORD;               (* sections to open at the nozzles *)
+    rates_out : T_SectionRates;    (* the rates of the canopy at the opening look-point, % *)
     overflow : BOOL;               (* queue was full: changes merged into the newest entry *)
     lead_limited : BOOL;           (* a lead longer than ahead_m was cut to ahead_m *)
   END_VAR
   VAR CONSTANT
-    QLEN : INT := 64;
+    QLEN : INT := 128;
     EPS_M : LREAL := 0.0001;       (* float32 steps must not cost a whole scan *)
+    RATE_STEP : REAL := 2.0;       (* a rate change smaller than this (%) is not queued *)
   END_VAR
   VAR
     odo : LREAL;                   (* odometer, m *)
-    q_pos : ARRAY [0..63] OF LREAL;(* odometer at the sensed change *)
-    q_mask : ARRAY [0..63] OF WORD;(* mask from that point on *)
+    q_pos : ARRAY [0..127] OF LREAL;  (* odometer at the sensed change *)
+    q_mask : ARRAY [0..127] OF WORD;  (* mask from that point on *)
+    q_rates : ARRAY [0..127] OF T_SectionRates;  (* rates from that point on *)
+    base_rates : T_SectionRates;   (* rates in force before the oldest entry *)
+    last_rates : T_SectionRates;
+    r_on : INT;                    (* queue index of the rates under the opening look-point, -1 = base *)
+    changed : BOOL;
+    k : INT;
     head : INT;                    (* oldest entry *)
     count : INT;
     base : WORD;                   (* mask in force before the oldest entry *)
@@ -64,18 +76,28 @@ FUNCTION_BLOCK FB_LookAhead
   lead_on := MIN(lead_on, ahead);
   lead_off := MIN(lead_off, ahead);
 
-  (* queue a change of the sensed mask *)
-  IF mask_in <> last_in THEN
+  (* queue a change of the sensed mask or of a rate *)
+  changed := mask_in <> last_in;
+  FOR k := 1 TO LIMIT(1, n_sections, 5) DO
+    IF ABS(rates_in[k] - last_rates[k]) > RATE_STEP THEN
+      changed := TRUE;
+    END_IF;
+  END_FOR;
+  IF changed THEN
     last_in := mask_in;
+    last_rates := rates_in;
     IF count < QLEN THEN
       tail := (head + count) MOD QLEN;
       q_pos[tail] := odo;
       q_mask[tail] := mask_in;
+      q_rates[tail] := rates_in;
       count := count + 1;
       overflow := FALSE;
     ELSE
-      (* full: the newest entry takes the latest mask, so the final state stays right *)
-      q_mask[(head + count - 1) MOD QLEN] := mask_in;
+      (* full: the newest entry takes the latest values, so the final state stays right *)
+      tail := (head + count - 1) MOD QLEN;
+      q_mask[tail] := mask_in;
+      q_rates[tail] := rates_in;
       overflow := TRUE;
     END_IF;
   END_IF;
@@ -85,14 +107,23 @@ FUNCTION_BLOCK FB_LookAhead
   x_off := odo - REAL_TO_LREAL(ahead - lead_off) + EPS_M;
   m_on := base;
   m_off := base;
+  r_on := -1;
   FOR i := 0 TO count - 1 DO
     idx := (head + i) MOD QLEN;
     IF q_pos[idx] > x_on AND q_pos[idx] > x_off THEN
       EXIT;
     END_IF;
-    IF q_pos[idx] <= x_on THEN m_on := q_mask[idx]; END_IF;
+    IF q_pos[idx] <= x_on THEN
+      m_on := q_mask[idx];
+      r_on := idx;
+    END_IF;
     IF q_pos[idx] <= x_off THEN m_off := q_mask[idx]; END_IF;
   END_FOR;
+  IF r_on >= 0 THEN
+    rates_out := q_rates[r_on];
+  ELSE
+    rates_out := base_rates;
+  END_IF;
   (* a section opens when canopy reaches the opening look-point and closes when its end
      reaches the closing look-point: edges, not levels, because with different leads the
      two look-points disagree for a while at each edge (a level rule would chatter) *)
@@ -104,6 +135,7 @@ FUNCTION_BLOCK FB_LookAhead
   x_min := MIN(x_on, x_off);
   WHILE count > 0 AND q_pos[head] <= x_min DO
     base := q_mask[head];
+    base_rates := q_rates[head];
     head := (head + 1) MOD QLEN;
     count := count - 1;
   END_WHILE;

@@ -11,13 +11,17 @@ FUNCTION FC_PwmOn : BOOL
   VAR
     p : REAL;
   END_VAR
+  VAR CONSTANT
+    PHASE_EPS : REAL := 0.0001;
+  END_VAR
 
   IF duty >= 1.0 THEN
     FC_PwmOn := TRUE;
   ELSIF duty > 0.0 THEN
     p := phase + offset;
     IF p >= 1.0 THEN p := p - 1.0; END_IF;
-    FC_PwmOn := p < duty;
+    (* the margin keeps float32 phase steps from adding a scan to the pulse *)
+    FC_PwmOn := p + PHASE_EPS < duty;
   ELSE
     (* zero, negative and NaN duties keep the valve shut *)
     FC_PwmOn := FALSE;

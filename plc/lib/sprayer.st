@@ -80,7 +80,7 @@ FUNCTION_BLOCK FB_Sprayer
     BOOM_BASE_M : REAL := 0.5;     (* bottom of section 1 (seed 001: boom at 0.5 m) *)
     SECTION_PITCH_M : REAL := 0.6;
     SECTION_OVERLAP_M : REAL := 0.1;
-    PWM_PERIOD_S : REAL := 1.0;
+    PWM_PERIOD_S : REAL := 0.1;    (* 10 Hz, as PWM nozzle control runs; the pipe smooths it into a rate *)
     LOG_PERIOD_MS : UDINT := 1000;
     ALL_SECTIONS : WORD := 16#001F;
     (* status bits *)
@@ -145,6 +145,9 @@ FUNCTION_BLOCK FB_Sprayer
     want_right : WORD;
     opt_mask_left : WORD;
     opt_mask_right : WORD;
+    rates_left : T_SectionRates;   (* LiDAR rates after clamping, % *)
+    rates_right : T_SectionRates;
+    full_rates : T_SectionRates;   (* 100 % everywhere, for the optical queues *)
     duty : REAL;
     rate : REAL;
     bit : WORD;
@@ -231,11 +234,31 @@ FUNCTION_BLOCK FB_Sprayer
     opt_mask_right := FC_HeightMask(height_m := height_right_in.value, n_sections := NUM_SECTIONS,
                                     base_m := BOOM_BASE_M, pitch_m := SECTION_PITCH_M, overlap_m := SECTION_OVERLAP_M);
   END_IF;
+  (* LiDAR rates: clamp what is out of range (NaN fails both tests and becomes 0) *)
+  FOR k := 1 TO NUM_SECTIONS DO
+    rate := lidar_rate_left[k];
+    IF NOT (rate >= 0.0 AND rate <= 100.0) THEN
+      alarms := alarms OR ALM_SETPOINT_CLAMPED;
+      IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
+    END_IF;
+    rates_left[k] := rate;
+    rate := lidar_rate_right[k];
+    IF NOT (rate >= 0.0 AND rate <= 100.0) THEN
+      alarms := alarms OR ALM_SETPOINT_CLAMPED;
+      IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
+    END_IF;
+    rates_right[k] := rate;
+    full_rates[k] := 100.0;
+  END_FOR;
   (* all four queues run every scan so a source switch finds its queue current *)
-  q_opt_left(mask_in := opt_mask_left, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
-  q_opt_right(mask_in := opt_mask_right, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
-  q_lidar_left(mask_in := lidar_mask_left AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
-  q_lidar_right(mask_in := lidar_mask_right AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off);
+  q_opt_left(mask_in := opt_mask_left, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on,
+             lead_off_m := lead_off, rates_in := full_rates, n_sections := NUM_SECTIONS);
+  q_opt_right(mask_in := opt_mask_right, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on,
+              lead_off_m := lead_off, rates_in := full_rates, n_sections := NUM_SECTIONS);
+  q_lidar_left(mask_in := lidar_mask_left AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m,
+               lead_on_m := lead_on, lead_off_m := lead_off, rates_in := rates_left, n_sections := NUM_SECTIONS);
+  q_lidar_right(mask_in := lidar_mask_right AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m,
+                lead_on_m := lead_on, lead_off_m := lead_off, rates_in := rates_right, n_sections := NUM_SECTIONS);
   IF q_opt_left.overflow OR q_opt_right.overflow OR q_lidar_left.overflow OR q_lidar_right.overflow THEN
     alarms := alarms OR ALM_QUEUE_OVERFLOW;
   END_IF;
@@ -273,15 +296,10 @@ FUNCTION_BLOCK FB_Sprayer
   n_right := 0;
   FOR k := 1 TO NUM_SECTIONS DO
     bit := SHL(WORD#1, k - 1);
-    (* left *)
+    (* left: LiDAR rates as queued with their canopy, else full flow *)
     duty := 1.0;
     IF active_mode = MODE_SENSOR AND source_lidar THEN
-      rate := lidar_rate_left[k];
-      IF NOT (rate >= 0.0 AND rate <= 100.0) THEN
-        alarms := alarms OR ALM_SETPOINT_CLAMPED;
-        IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
-      END_IF;
-      duty := rate / 100.0;
+      duty := q_lidar_left.rates_out[k] / 100.0;
     END_IF;
     IF enable AND (want_left AND bit) <> 0
        AND FC_PwmOn(phase := pwm.phase, duty := duty, offset := INT_TO_REAL(k - 1) / INT_TO_REAL(NUM_SECTIONS)) THEN
@@ -291,12 +309,7 @@ FUNCTION_BLOCK FB_Sprayer
     (* right *)
     duty := 1.0;
     IF active_mode = MODE_SENSOR AND source_lidar THEN
-      rate := lidar_rate_right[k];
-      IF NOT (rate >= 0.0 AND rate <= 100.0) THEN
-        alarms := alarms OR ALM_SETPOINT_CLAMPED;
-        IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
-      END_IF;
-      duty := rate / 100.0;
+      duty := q_lidar_right.rates_out[k] / 100.0;
     END_IF;
     IF enable AND (want_right AND bit) <> 0
        AND FC_PwmOn(phase := pwm.phase, duty := duty, offset := INT_TO_REAL(k - 1) / INT_TO_REAL(NUM_SECTIONS)) THEN

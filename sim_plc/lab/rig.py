@@ -138,8 +138,10 @@ class LabRig:
         self._drive(round(seconds / self.tick_s), None, math.inf, False)
 
     def run_pass(self, course: Course, rng: random.Random, *, wait_spray_stop: bool = True,
-                 detail: bool = False) -> PassTrace:
-        """Drive the course from x = 0 to its end (and on until the spray stops, if asked)."""
+                 detail: bool = False, hook=None) -> PassTrace:
+        """Drive the course from x = 0 to its end (and on until the spray stops, if asked).
+        hook(plant), when given, runs before every PLC scan: the place for whatever else
+        talks to the PLC meanwhile (a gateway writing LiDAR setpoints over Modbus)."""
         # the PLC must see every target for at least one scan
         validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
         plant = self.plant
@@ -152,7 +154,7 @@ class LabRig:
         # nozzles (the PLC may still hold a valve command for it); else stop at the course end
         end_x = max(course.length_m, plant.reported_until_x + REPORT_MARGIN_M) if wait_spray_stop \
             else course.length_m
-        self._drive(limit, rec, end_x, wait_spray_stop)
+        self._drive(limit, rec, end_x, wait_spray_stop, hook)
         return PassTrace(course, self.params.speed_mps, list(plant.latencies),
                          np.array(rec["t"]), np.array(rec["x"]),
                          {"left": np.array(rec["left"], dtype=np.int64),
@@ -161,7 +163,8 @@ class LabRig:
                          {k: np.array(v) for k, v in rec.items()
                           if k not in ("t", "x", "left", "right", "litres")})
 
-    def _drive(self, max_ticks: int, record: dict | None, end_x: float, wait_spray_stop: bool) -> None:
+    def _drive(self, max_ticks: int, record: dict | None, end_x: float, wait_spray_stop: bool,
+               hook=None) -> None:
         """Up to max_ticks PLC scans, the plant sub-stepped in between; stops once the
         nozzles are past end_x (and, if asked, the spray has stopped and the valves shut)."""
         plant, plc = self.plant, self.plc
@@ -199,6 +202,8 @@ class LabRig:
             if self._ticks % gnss_every == 0:
                 set_speed(plant.speed_mps)
             self._ticks += 1
+            if hook is not None:
+                hook(plant)
             plc.scan(1)
             if plc.fault is not None:
                 raise RuntimeError(f"the soft PLC faulted during the lab run: {plc.fault}")

@@ -128,7 +128,12 @@ def _register_build(sub) -> None:
     p.set_defaults(func=_cmd_build)
 
 
-ACTIONS = [_register_check, _register_run, _register_build]
+def _register_example(sub) -> None:
+    from sprayer import plc_example
+    plc_example.register(sub)
+
+
+ACTIONS = [_register_check, _register_run, _register_build, _register_example]
 
 
 def register(subparsers) -> None:

@@ -83,10 +83,12 @@ def test_a_thin_canopy_gets_a_proportionally_short_pwm_duty(rig):
     plc, link = rig
     feed = LidarFeed(link, UST10LX_BEAMS, UST10LX_ANGLE_MIN, UST10LX_ANGLE_INCREMENT)
     ranges = scan_with_canopy(0.6, 1.0, 1.9, side=+1.0)   # 0.4 m deep: 40 %
-    on = 0
-    for i in range(120):                                   # three 1 s PWM periods
+    on = ticks = 0
+    for i in range(120):                                   # 3 s at 40 Hz, 30 PWM periods
         sp = feed.push(ranges, 1.5)
-        plc.advance(0.025)
-        on += link.read(["do_sec_right_1"])["do_sec_right_1"]
+        for _ in range(2 if i % 2 else 3):                 # 25 ms of 10 ms scans on average
+            plc.scan(1)
+            on += bool(plc.get("instance0.do_sec_right_1"))
+            ticks += 1
     assert sp.rates_right[0] == pytest.approx(40.0, abs=0.5)
-    assert on / 120 == pytest.approx(0.40, abs=0.05)
+    assert on / ticks == pytest.approx(0.40, abs=0.02)

@@ -77,7 +77,7 @@ def test_lookahead_lead_longer_than_the_sensor_offset_is_limited(tmp_path):
 def test_lookahead_queue_overflow_keeps_the_final_state(tmp_path):
     plc = harness(tmp_path, "q : FB_LookAhead; m : WORD;",
                   "q(mask_in := m, dist_m := 0.001, ahead_m := 5.0, lead_on_m := 0.0, lead_off_m := 0.0);")
-    for i in range(100):                  # 100 changes within 0.1 m: more than the 64-entry queue
+    for i in range(200):                  # 200 changes within 0.2 m: more than the 128-entry queue
         plc.set("p0.m", i % 2)
         plc.scan(1)
     plc.set("p0.m", 1)

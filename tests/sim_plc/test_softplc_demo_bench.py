@@ -3,7 +3,7 @@ import io
 from pathlib import Path
 
 from sim_plc.runtime import SoftPLC
-from sprayer.commands.demo import run_demo
+from sprayer.plc_example import run_demo
 
 ROOT = Path(__file__).resolve().parents[2]
 

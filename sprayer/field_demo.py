@@ -1,0 +1,191 @@
+"""The main job on embedded defaults: a simulated orchard run, surveyed as
+seed 000 does, then sprayed in closed loop as seed 001 does.
+
+1. The orchard simulator drives a UST-10LX and a GNSS receiver down a 92 m
+   alley between two rows of 45 trees (sim_plc.orchard).
+2. The survey turns the run into trees, maps and the Tree Row Volume report.
+3. The same run is sprayed three times by the sprayer program in the soft
+   PLC, with the plant model (valves, pipes, flowmeter) around it:
+   CONVENTIONAL; SENSOR following the optical sensors; SENSOR following the
+   gateway's LiDAR setpoints, written scan by scan over Modbus TCP while
+   the gateway reads the PLC's flow log into its SQLite logbook.
+   The litres come from the PLC's own flowmeter totalizer.
+"""
+from __future__ import annotations
+
+import json
+import random
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gateway.lidar.plainlog import read_npz
+from gateway.lidar_feed import LidarFeed
+from gateway.logbook import Logbook
+from gateway.plc.flowlog import FlowLogReader
+from gateway.plc.link import ModbusLink
+from sim_plc.lab.rig import MODE_CONVENTIONAL, MODE_SENSOR, LabRig, load_plc
+from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.plant.course import Course, Target
+from sim_plc.plant.params import PlantParams
+
+SOURCE_AUTO, SOURCE_OPTICAL = 0, 1
+TRUNK_TOP_M = 0.6            # the optical sensors look over the trunks at the canopy
+LOG_STEP_S = 0.05            # how often the gateway exchanges with the PLC's flow-log window
+
+
+@dataclass(frozen=True)
+class PassResult:
+    label: str
+    litres: float                       # PLC totalizer (flowmeter)
+    litres_left: float
+    litres_right: float
+    litres_nozzles: float               # what the plant's nozzles gave
+    log_records: int                    # flow-log records the gateway stored
+    log_gaps: int
+    x: np.ndarray                       # nozzle position per plant step (m)
+    spray: dict[str, np.ndarray]        # side -> spray bits per plant step
+
+
+def course_from_truth(truth: dict, run_length_m: float) -> Course:
+    """The run's trees as the plant's targets: canopy from trunk top to tree top,
+    its near face where the optical sensor meets it."""
+    targets = []
+    for t in truth["trees"]:
+        if not t["present"]:
+            continue
+        half_width = max(0.3, t["lateral_m"] - 1.6)
+        targets.append(Target(t["start_m"], t["end_m"] - t["start_m"], TRUNK_TOP_M, t["height_m"],
+                              t["lateral_m"] - half_width, t["side"]))
+    targets.sort(key=lambda tg: (tg.x_start, tg.side))
+    return Course(tuple(targets), run_length_m)
+
+
+def field_pass(label: str, mode: int, source: int | None, run_dir: Path, course: Course,
+               params: PlantParams, seed: int, logbook_path: Path | None = None) -> PassResult:
+    plc = load_plc()
+    rig = LabRig(plc, params, rng=random.Random(seed))
+    lidar = source == SOURCE_AUTO
+    # compensation: the delays a technician enters; the LiDAR path has no optical sensor latency
+    open_s = params.nominal_start_delay_s() - (params.detect_latency_s if lidar else 0.0)
+    close_s = params.nominal_stop_delay_s() - (params.detect_latency_s if lidar else 0.0)
+    rig.configure(mode=mode, compensate=True, open_s=open_s, close_s=close_s)
+    rig.set("cmd_source", SOURCE_OPTICAL if source is None else source)
+    rng = random.Random(seed)
+    with ModbusPlcServer(plc, port=0) as server:
+        link = ModbusLink(port=server.port)
+        log = read_npz(run_dir / "scans.npz")
+        feed = LidarFeed(link, log.beams, log.angle_min, log.angle_increment,
+                         lidar_ahead_m=params.sensor_ahead_m) if lidar else None
+        reader = FlowLogReader(link)
+        book = Logbook(logbook_path) if logbook_path else None
+        counts = {"records": 0, "gaps": 0}
+        state = {"scan": 0, "next_poll": 0.0}
+        distance = log.distance_m
+
+        def gateway(plant) -> None:
+            # the LiDAR rides with the optical sensors, ahead of the nozzles
+            if feed is not None:
+                while state["scan"] < len(log) and plant.x + params.sensor_ahead_m >= distance[state["scan"]]:
+                    feed.push(log.ranges[state["scan"]], plant.speed_mps)
+                    state["scan"] += 1
+            if plc.time_s >= state["next_poll"]:
+                state["next_poll"] = plc.time_s + LOG_STEP_S
+                records, gaps = reader.step()
+                counts["records"] += len(records)
+                counts["gaps"] += len(gaps)
+                if book is not None:
+                    book.add(records, gaps)
+
+        rig.settle(2.0, rng)
+        before = rig.totals_l()
+        trace = rig.run_pass(course, rng, hook=gateway, wait_spray_stop=False)   # every pass ends at the same place
+        after = rig.totals_l()
+        link.close()
+        if book is not None:
+            book.close()
+    delta = {k: after[k] - before[k] for k in after}
+    left, right = delta["conv_left"] + delta["sensor_left"], delta["conv_right"] + delta["sensor_right"]
+    return PassResult(label, left + right, left, right, trace.litres_plant, counts["records"], counts["gaps"],
+                      trace.x, trace.spray)
+
+
+def plot_passes(passes: list[PassResult], course: Course, path: Path, sections: int) -> None:
+    """Where each pass sprayed, section by section, over the trees (right row)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(len(passes), 1, figsize=(14, 2.2 * len(passes)), sharex=True)
+    for ax, res in zip(np.atleast_1d(axes), passes):
+        for tg in course.targets:
+            if tg.side == "right":
+                ax.axvspan(tg.x_start, tg.x_end, color="#cfe8c9", zorder=0)
+        bits = res.spray["right"]
+        for k in range(sections):
+            on = (bits >> k) & 1
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], on, [0]))))
+            for a, b in zip(edges[::2], edges[1::2]):
+                ax.plot([res.x[a], res.x[min(b, len(res.x)) - 1]], [k + 1, k + 1], color="#1f5fa8", lw=4,
+                        solid_capstyle="butt")
+        ax.set_ylim(0.3, sections + 0.7)
+        ax.set_ylabel("section")
+        ax.set_title(f"{res.label}: {res.litres:.1f} l", loc="left", fontsize=10)
+    np.atleast_1d(axes)[-1].set_xlabel("distance along the row (m); green: canopy of the right row")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
+    from sim_plc.orchard import RunConfig, simulate_run
+    from sprayer.cli import main as sprayer_main
+
+    out.mkdir(parents=True, exist_ok=True)
+    if run_dir is None:
+        run_dir = out / "run"
+        progress("1/3 simulating the orchard run (LiDAR, GNSS, truth) ...")
+        simulate_run(RunConfig(), run_dir)
+    progress("2/3 surveying it: trees, maps, Tree Row Volume report ...")
+    if sprayer_main(["survey", str(run_dir), "--out", str(out / "survey")]) != 0:
+        raise RuntimeError("the survey failed")
+    truth = json.loads((run_dir / "truth.json").read_text())
+    meta = json.loads((run_dir / "run.json").read_text())
+    report = json.loads((out / "survey" / "report.json").read_text())
+    speed = float(truth["config"]["drive"]["speed_kmh"]) / 3.6
+    params = PlantParams(speed_mps=speed)
+    course = course_from_truth(truth, float(meta["track_length_m"]) + 1.0)
+    progress("3/3 spraying the run in closed loop (soft PLC + plant + gateway over Modbus) ...")
+    passes = []
+    for label, mode, source in (("conventional", MODE_CONVENTIONAL, None),
+                                ("sensor, optical", MODE_SENSOR, SOURCE_OPTICAL),
+                                ("sensor, LiDAR", MODE_SENSOR, SOURCE_AUTO)):
+        res = field_pass(label, mode, source, run_dir, course, params, seed=7,
+                         logbook_path=out / "logbook.sqlite" if source == SOURCE_AUTO else None)
+        progress(f"    {label:16s} {res.litres:6.2f} l  (flow log: {res.log_records} records, {res.log_gaps} gaps)")
+        passes.append(res)
+    plot_passes(passes, course, out / "spray_passes.png", params.sections)
+    summary = summarize(passes, report, float(meta["track_length_m"]),
+                        float(truth["config"]["orchard"]["row_spacing_m"]))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "summary.md").write_text(summary_markdown(summary))
+    return summary
+
+
+def summarize(passes: list[PassResult], report: dict, length_m: float, row_spacing_m: float) -> dict:
+    area_ha = length_m * row_spacing_m / 10_000.0        # both half-rows sprayed from one alley
+    conv = passes[0].litres
+    rows = []
+    for p in passes:
+        rows.append({"pass": p.label, "litres": round(p.litres, 2), "l_per_ha": round(p.litres / area_ha, 1),
+                     "saving_pct": round(100.0 * (1.0 - p.litres / conv), 1) if conv > 0 else None,
+                     "litres_nozzles": round(p.litres_nozzles, 2)})
+    return {"passes": rows, "area_ha": round(area_ha, 4), "survey": report.get("sides", report)}
+
+
+def summary_markdown(summary: dict) -> str:
+    lines = ["| pass | litres (PLC flowmeter) | l/ha | saving vs conventional |", "| --- | --- | --- | --- |"]
+    for r in summary["passes"]:
+        saving = "" if r["saving_pct"] is None else f"{r['saving_pct']:.1f} %"
+        lines.append(f"| {r['pass']} | {r['litres']:.2f} | {r['l_per_ha']:.0f} | {saving} |")
+    return "\n".join(lines) + "\n"
