@@ -9,20 +9,15 @@ from __future__ import annotations
 
 import math
 import random
-import re
-import tempfile
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
 from sim_plc.plant.course import Course, validate_course
 from sim_plc.plant.params import ParamError, PlantParams
 from sim_plc.plant.sprayer import CLOSED, CLOSING, OPEN, SprayerPlant
+from sim_plc.program import INSTANCE, load_sprayer
 
-REPO = Path(__file__).resolve().parents[2]
-PROGRAM_FILES = (REPO / "plc" / "lib", REPO / "plc" / "openplc" / "sprayer_main.st")
-INSTANCE = "instance0"
 MODE_OFF, MODE_CONVENTIONAL, MODE_SENSOR = 0, 1, 2
 SOURCE_OPTICAL = 1
 SIDES = ("left", "right")
@@ -30,29 +25,11 @@ MAX_RUN_ON_S = 5.0  # a pass waits at most this long after the course for the sp
 REPORT_MARGIN_M = 0.2  # past the last sensor report moved to the nozzles, before a pass may end
 
 
-def program_sources(task_ms: float | None = None) -> list[Path]:
-    """The sprayer program's ST files; with task_ms, a copy of the OpenPLC wrapper whose
-    task interval is changed (the program itself is not touched)."""
-    lib_dir, main = PROGRAM_FILES
-    if not main.exists():
-        raise FileNotFoundError(f"{main}: the sprayer program is not in the tree")
-    files = sorted(lib_dir.glob("*.st"))
-    if task_ms is None:
-        return files + [main]
-    if task_ms <= 0:
-        raise ParamError(f"task_ms = {task_ms}: the PLC task interval must be > 0")
-    text, n = re.subn(r"INTERVAL\s*:=\s*T#[0-9A-Za-z_.]+", f"INTERVAL := T#{task_ms:g}ms", main.read_text())
-    if n != 1:
-        raise ValueError(f"{main}: expected one TASK INTERVAL to override, found {n}")
-    tmp = Path(tempfile.mkdtemp(prefix="sprayer_task_")) / main.name
-    tmp.write_text(text)
-    return files + [tmp]
-
-
 def load_plc(task_ms: float | None = None):
-    """A SoftPLC running the sprayer program (optionally at another task interval)."""
-    from sim_plc.runtime import SoftPLC
-    return SoftPLC.from_files([str(p) for p in program_sources(task_ms)])
+    """A SoftPLC running the sprayer program, optionally at another task interval (ms)."""
+    if task_ms is not None and not (task_ms > 0 and float(task_ms).is_integer()):
+        raise ParamError(f"task_ms = {task_ms}: the PLC task interval must be a whole number of ms > 0")
+    return load_sprayer(None if task_ms is None else int(task_ms))
 
 
 def _port(plc, name: str):

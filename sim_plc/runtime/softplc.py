@@ -93,16 +93,26 @@ class SoftPLC:
 
     # ------------------------------------------------------------ construction
     @classmethod
-    def from_model(cls, model: Model) -> "SoftPLC":
+    def from_model(cls, model: Model, task_ms: dict[str, int] | None = None) -> "SoftPLC":
+        """task_ms overrides task intervals by task name (a lab run at 1 ms, say),
+        leaving the source as it is."""
+        for name, ms in (task_ms or {}).items():
+            task = next((t for t in model.tasks if t.name.upper() == name.upper()), None)
+            if task is None:
+                known = ", ".join(t.name for t in model.tasks) or "none"
+                raise KeyError(f"task_ms names task {name!r}, which the program does not declare (tasks: {known})")
+            if not isinstance(ms, int) or ms <= 0:
+                raise ValueError(f"task_ms[{name!r}] = {ms!r}: a task interval is a whole number of ms > 0")
+            task.interval_ms = ms
         return cls(model, compile_model(model))
 
     @classmethod
-    def from_files(cls, paths) -> "SoftPLC":
-        return cls.from_model(check(parse_files([str(p) for p in paths])))
+    def from_files(cls, paths, task_ms: dict[str, int] | None = None) -> "SoftPLC":
+        return cls.from_model(check(parse_files([str(p) for p in paths])), task_ms)
 
     @classmethod
-    def from_source(cls, text: str, filename: str = "<string>") -> "SoftPLC":
-        return cls.from_model(check(parse_text(text, filename)))
+    def from_source(cls, text: str, filename: str = "<string>", task_ms: dict[str, int] | None = None) -> "SoftPLC":
+        return cls.from_model(check(parse_text(text, filename)), task_ms)
 
     def _build_instances(self, keep_retain: bool) -> None:
         old = self.instances if keep_retain else None

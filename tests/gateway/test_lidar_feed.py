@@ -1,6 +1,5 @@
 """A scan through the gateway's LiDAR feed reaches the sprayer program over
 real Modbus TCP and opens the sections whose bands see canopy."""
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,10 +9,10 @@ from gateway.lidar.scan import UST10LX_ANGLE_INCREMENT, UST10LX_ANGLE_MIN, UST10
 from gateway.lidar_feed import LidarFeed
 from gateway.plc.link import ModbusLink
 from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
 
-ROOT = Path(__file__).resolve().parents[2]
-SOURCES = [*sorted((ROOT / "plc" / "lib").glob("*.st")), ROOT / "plc" / "openplc" / "sprayer_main.st"]
+SOURCES = sprayer_sources()
 
 
 def scan_with_canopy(z_lo: float, z_hi: float, lateral: float, side: float) -> np.ndarray:

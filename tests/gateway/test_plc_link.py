@@ -3,7 +3,6 @@ in front of the sprayer program running in the soft PLC; the flow-log
 reader and the SQLite logbook across a disconnection that overran the ring."""
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -12,11 +11,11 @@ from gateway.plc.exchange_map import load
 from gateway.plc.flowlog import FlowLogReader
 from gateway.plc.link import ModbusLink, PlcLinkError, S7Link
 from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
 from sim_plc.s7_server import S7PlcServer
 
-ROOT = Path(__file__).resolve().parents[2]
-SOURCES = [*sorted((ROOT / "plc" / "lib").glob("*.st")), ROOT / "plc" / "openplc" / "sprayer_main.st"]
+SOURCES = sprayer_sources()
 
 
 class Clock(threading.Thread):

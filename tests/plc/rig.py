@@ -4,13 +4,11 @@ setters for the analog inputs (the scaling the ST expects from OpenPLC's
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
+from sim_plc.program import OPENPLC_MAIN as MAIN
+from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
 
-ROOT = Path(__file__).resolve().parents[2]
-LIB = sorted((ROOT / "plc" / "lib").glob("*.st"))
-MAIN = ROOT / "plc" / "openplc" / "sprayer_main.st"
+LIB = sprayer_sources()[:-1]
 FULL = 65535
 P = "instance0."
 SECTIONS = 5

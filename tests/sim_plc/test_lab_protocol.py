@@ -8,7 +8,7 @@ import pytest
 
 from sim_plc.lab.consumption import run_consumption, summarise_consumption
 from sim_plc.lab.protocol import LagProtocol, calibration, run_lag_series
-from sim_plc.lab.rig import MODE_SENSOR, LabRig, load_plc, program_sources
+from sim_plc.lab.rig import MODE_SENSOR, LabRig, load_plc
 from sim_plc.plant import Course, ParamError, PlantParams, Target
 
 QUIET = PlantParams(speed_noise_rel=0.0, optical_noise_m=0.0, detect_latency_sd_s=0.0,
@@ -104,7 +104,7 @@ def test_bad_lab_input_is_refused_by_name():
     with pytest.raises(ParamError, match="replications"):
         LagProtocol(replications=1)
     with pytest.raises(ParamError, match="task_ms"):
-        program_sources(-1.0)
+        load_plc(-1.0)
     rig = LabRig(load_plc(), QUIET)
     with pytest.raises(ParamError, match="open_s"):
         rig.configure(mode=MODE_SENSOR, compensate=True, open_s=-0.1, close_s=0.5)

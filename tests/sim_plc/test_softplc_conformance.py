@@ -440,3 +440,13 @@ def test_advance_carries_the_remainder_of_steps_shorter_than_a_tick():
     plc.warm_restart()
     plc.advance(0.025)
     assert plc.time_ms == 20
+
+
+def test_task_interval_override_by_name():
+    from sim_plc.program import load_sprayer, sprayer_sources
+    plc = load_sprayer(task_ms=1)
+    assert plc.tick_ms == 1
+    plc.advance(0.5)
+    assert plc.get("instance0.sprayer.clock.dt_s") == pytest.approx(0.001, rel=1e-3)
+    with pytest.raises(KeyError, match="no_such_task"):
+        SoftPLC.from_files(sprayer_sources(), task_ms={"no_such_task": 1})
