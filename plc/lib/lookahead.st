@@ -20,6 +20,7 @@ FUNCTION_BLOCK FB_LookAhead
     lead_off_m : REAL;             (* close this far before the canopy end, m *)
     rates_in : T_SectionRates;     (* rate setpoint per section with that canopy, % *)
     n_sections : INT := 5;         (* sections in use (rates compared 1..n_sections) *)
+    with_rates : BOOL := TRUE;     (* FALSE: rates are not queued (a presence-only sensor) *)
   END_VAR
   VAR_OUTPUT
     mask_out : WORD;               (* sections to open at the nozzles *)
@@ -78,11 +79,13 @@ FUNCTION_BLOCK FB_LookAhead
 
   (* queue a change of the sensed mask or of a rate *)
   changed := mask_in <> last_in;
-  FOR k := 1 TO LIMIT(1, n_sections, 5) DO
-    IF ABS(rates_in[k] - last_rates[k]) > RATE_STEP THEN
-      changed := TRUE;
-    END_IF;
-  END_FOR;
+  IF with_rates THEN
+    FOR k := 1 TO LIMIT(1, n_sections, 5) DO
+      IF ABS(rates_in[k] - last_rates[k]) > RATE_STEP THEN
+        changed := TRUE;
+      END_IF;
+    END_FOR;
+  END_IF;
   IF changed THEN
     last_in := mask_in;
     last_rates := rates_in;
@@ -119,10 +122,12 @@ FUNCTION_BLOCK FB_LookAhead
     END_IF;
     IF q_pos[idx] <= x_off THEN m_off := q_mask[idx]; END_IF;
   END_FOR;
-  IF r_on >= 0 THEN
-    rates_out := q_rates[r_on];
-  ELSE
-    rates_out := base_rates;
+  IF with_rates THEN
+    IF r_on >= 0 THEN
+      rates_out := q_rates[r_on];
+    ELSE
+      rates_out := base_rates;
+    END_IF;
   END_IF;
   (* a section opens when canopy reaches the opening look-point and closes when its end
      reaches the closing look-point: edges, not levels, because with different leads the

@@ -147,7 +147,6 @@ FUNCTION_BLOCK FB_Sprayer
     opt_mask_right : WORD;
     rates_left : T_SectionRates;   (* LiDAR rates after clamping, % *)
     rates_right : T_SectionRates;
-    full_rates : T_SectionRates;   (* 100 % everywhere, for the optical queues *)
     duty : REAL;
     rate : REAL;
     bit : WORD;
@@ -248,13 +247,12 @@ FUNCTION_BLOCK FB_Sprayer
       IF rate > 100.0 THEN rate := 100.0; ELSE rate := 0.0; END_IF;
     END_IF;
     rates_right[k] := rate;
-    full_rates[k] := 100.0;
   END_FOR;
   (* all four queues run every scan so a source switch finds its queue current *)
   q_opt_left(mask_in := opt_mask_left, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on,
-             lead_off_m := lead_off, rates_in := full_rates, n_sections := NUM_SECTIONS);
+             lead_off_m := lead_off, with_rates := FALSE);
   q_opt_right(mask_in := opt_mask_right, dist_m := dist, ahead_m := sensor_ahead_m, lead_on_m := lead_on,
-              lead_off_m := lead_off, rates_in := full_rates, n_sections := NUM_SECTIONS);
+              lead_off_m := lead_off, with_rates := FALSE);
   q_lidar_left(mask_in := lidar_mask_left AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m,
                lead_on_m := lead_on, lead_off_m := lead_off, rates_in := rates_left, n_sections := NUM_SECTIONS);
   q_lidar_right(mask_in := lidar_mask_right AND ALL_SECTIONS, dist_m := dist, ahead_m := lidar_ahead_m,

@@ -763,14 +763,27 @@ def _setf(obj, **fields):
     return obj
 
 
+def _is_aggregate(v) -> bool:
+    return type(v) is list or (hasattr(v, "__slots__") and not isinstance(v, np.generic))
+
+
 def _copyinto(dst, src):
-    """ST assignment of an ARRAY or STRUCT copies the value into the target."""
-    import copy
-    if isinstance(dst, list):
-        dst[:] = copy.deepcopy(src)
-    else:
-        for k in dst.__slots__:
-            setattr(dst, k, copy.deepcopy(getattr(src, k)))
+    """ST assignment of an ARRAY or STRUCT copies the value into the target, in place:
+    nested arrays and structs keep their identity (a VAR_IN_OUT may refer to them) and
+    elementary values, being immutable, are shared. The checker guarantees equal shapes."""
+    if type(dst) is list:
+        if dst and _is_aggregate(dst[0]):
+            for d, v in zip(dst, src):
+                _copyinto(d, v)
+        else:
+            dst[:] = src
+        return
+    for k in dst.__slots__:
+        v = getattr(src, k)
+        if _is_aggregate(v):
+            _copyinto(getattr(dst, k), v)
+        else:
+            setattr(dst, k, v)
 
 
 def compile_model(model: Model) -> Compiled:
