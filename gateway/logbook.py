@@ -33,7 +33,8 @@ class Logbook:
             self.db.executemany(
                 f"INSERT OR IGNORE INTO flow_log (plc_run, {', '.join(COLUMNS)}) VALUES (?{', ?' * len(COLUMNS)})",
                 [(self.plc_run, *astuple(r)) for r in records])
-            self.db.executemany("INSERT OR IGNORE INTO flow_gaps VALUES (?, ?, ?, ?)",
+            # a gap that grew while the reader caught up replaces its first report
+            self.db.executemany("INSERT OR REPLACE INTO flow_gaps VALUES (?, ?, ?, ?)",
                                 [(self.plc_run, g.first_missing, g.last_missing, time.time()) for g in gaps])
 
     def last_seq(self) -> int:

@@ -46,6 +46,17 @@ class FlowLogReader:
         self.pending: int | None = None   # request written, answer not yet seen
         self.answer_timeout_s = answer_timeout_s
         self.head = 0
+        self.last_gap: Gap | None = None
+
+    def _gap(self, first: int, last: int, gaps: list[Gap]) -> None:
+        """Report a gap; one that continues the previous gap (the ring moved on while we
+        caught up) is reported as the previous one grown, under the same first_missing."""
+        if self.last_gap is not None and first == self.last_gap.last_missing + 1:
+            first = self.last_gap.first_missing
+            if gaps and gaps[-1].first_missing == first:
+                gaps.pop()
+        self.last_gap = Gap(first, last)
+        gaps.append(self.last_gap)
 
     def _ask(self, w: dict, gaps: list[Gap]) -> None:
         head, oldest = w["log_head_seq"], w["log_oldest_seq"]
@@ -55,7 +66,7 @@ class FlowLogReader:
         if seq > head:
             return
         if seq < oldest:                      # overwritten before we could read them
-            gaps.append(Gap(seq, oldest - 1))
+            self._gap(seq, oldest - 1, gaps)
             self.last_seq = oldest - 1
             seq = oldest
         self.link.write({"log_req_seq": seq})
@@ -77,7 +88,7 @@ class FlowLogReader:
                                           w["log_win_valves"], w["log_win_mode"], w["log_win_alarms"]))
                 self.last_seq = seq
             elif w["log_win_status"] == GONE:  # overwritten while we asked
-                gaps.append(Gap(seq, w["log_oldest_seq"] - 1))
+                self._gap(seq, w["log_oldest_seq"] - 1, gaps)
                 self.last_seq = w["log_oldest_seq"] - 1
         self._ask(w, gaps)
         return records, gaps
@@ -93,7 +104,8 @@ class FlowLogReader:
         while True:
             r, g = self.step()
             records += r
-            gaps += g
+            for gap in g:                     # a grown gap replaces its earlier form
+                gaps = [x for x in gaps if x.first_missing != gap.first_missing] + [gap]
             if r or g:
                 deadline = time.monotonic() + self.answer_timeout_s
             if self.caught_up():

@@ -8,7 +8,7 @@ import pytest
 
 from gateway.logbook import Logbook
 from gateway.plc.exchange_map import load
-from gateway.plc.flowlog import FlowLogReader
+from gateway.plc.flowlog import FlowLogReader, Gap
 from gateway.plc.link import ModbusLink, PlcLinkError, S7Link
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.program import sprayer_sources
@@ -126,3 +126,24 @@ def test_map_file_names_every_variable_the_link_uses():
     m = load()
     for name in ("cmd_mode", "gw_heartbeat", "lidar_mask_left", "lidar_rate_right_5", "log_req_seq", "tot_sensor_left_l"):
         assert m[name].writer in ("gateway", "plc")
+
+
+def test_a_gap_that_grows_while_the_reader_catches_up_is_one_gap(tmp_path):
+    plc = SoftPLC.from_files(SOURCES)                 # no clock thread: the test scans
+    with ModbusPlcServer(plc, port=0) as server:
+        link = ModbusLink(port=server.port)
+        reader = FlowLogReader(link)
+        plc.advance(80.5)                            # 80 records, 64 held: 1-16 are gone
+        records, gaps = reader.step()                # sees the gap, asks for the oldest (17)
+        assert gaps == [Gap(1, 16)] and reader.pending == 17
+        plc.advance(1.0)                             # record 81 pushes 17 out before the answer
+        records, gaps = reader.step()
+        assert records == [] and gaps == [Gap(1, 17)]
+        book = Logbook(tmp_path / "book.sqlite")
+        book.add([], [Gap(1, 16)])
+        book.add([], gaps)
+        assert book.gaps() == [Gap(1, 17)]
+        plc.scan(1)
+        records, _ = reader.step()
+        assert [r.seq for r in records] == [18]
+        link.close()
