@@ -32,6 +32,7 @@ from sim_plc.plant.params import PlantParams
 
 SOURCE_AUTO, SOURCE_OPTICAL = 0, 1
 TRUNK_TOP_M = 0.6            # the optical sensors look over the trunks at the canopy
+CANOPY_HALF_WIDTH_M = 0.7    # the simulated canopies reach 0.55-0.8 m out from the trunk
 LOG_STEP_S = 0.05            # how often the gateway exchanges with the PLC's flow-log window
 
 
@@ -55,9 +56,8 @@ def course_from_truth(truth: dict, run_length_m: float) -> Course:
     for t in truth["trees"]:
         if not t["present"]:
             continue
-        half_width = max(0.3, t["lateral_m"] - 1.6)
         targets.append(Target(t["start_m"], t["end_m"] - t["start_m"], TRUNK_TOP_M, t["height_m"],
-                              t["lateral_m"] - half_width, t["side"]))
+                              t["lateral_m"] - CANOPY_HALF_WIDTH_M, t["side"]))
     targets.sort(key=lambda tg: (tg.x_start, tg.side))
     return Course(tuple(targets), run_length_m)
 
