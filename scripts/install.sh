@@ -3,7 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Debian packages the project needs (none yet; the HMI's browser tests will add chromium).
-APT_PKGS=""
+APT_PKGS="chromium chromium-driver"
 if [ -n "$APT_PKGS" ] && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   missing=""
   for p in $APT_PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
