@@ -1,0 +1,424 @@
+"""The gateway service: the one PLC master behind the operator HMI.
+
+It owns the single PlcLink, scans the PLC's status at about 5 Hz in a
+thread, reads the PLC's flow log into the logbook on the same link, and
+answers a small JSON API on 127.0.0.1 (stdlib http.server):
+
+    GET  /api/status          what the sprayer does (km/h, l/min, bar at this edge)
+    POST /api/command         {"mode": "off|conventional|sensor", "source": "auto|optical",
+                               "compensate": bool, "settings": {"sensor_ahead_m": 0.5, ...}}
+    GET  /api/log?since=SEQ   logbook records after SEQ
+
+Names, addresses and the codes of the command words come from the exchange
+map (gateway/plc/exchange_map.json). A static directory may be given as a
+path (the HMI's pages); the gateway knows no screen. A link that fails is
+reported (link: down, with the error) and retried; the service goes on.
+"""
+from __future__ import annotations
+
+import json
+import math
+import mimetypes
+import re
+import threading
+import time
+from dataclasses import asdict, dataclass
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Callable
+from urllib.parse import parse_qs, unquote, urlsplit
+
+from gateway.logbook import Logbook
+from gateway.plc.exchange_map import ExchangeMap, load
+from gateway.plc.flowlog import FlowLogReader
+from gateway.plc.link import PlcLink, PlcLinkError
+
+POLL_PERIOD_S = 0.2           # ~5 Hz status scan
+RETRY_PERIOD_S = 1.0          # between connection attempts while the link is down
+PLC_STALE_S = 1.0             # a PLC heartbeat unchanged this long: the PLC is not scanning
+LOCK_WAIT_S = 3.0             # a command waits this long for the link (a hung read times out first)
+MAX_BODY_BYTES = 8192
+LOG_LIMIT = 1000              # records per /api/log answer
+SIDES = ("left", "right")
+# limits of the operator-entered settings, by the unit their name ends in
+SETTING_LIMITS = {"_m": (0.0, 20.0), "_s": (0.0, 5.0)}
+COMMAND_FIELDS = ("mode", "source", "compensate", "settings")
+
+
+class CommandError(ValueError):
+    """A refused command; `field` names what was wrong (e.g. 'settings.valve_open_s')."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(message)
+        self.field = field
+
+
+class LinkDown(RuntimeError):
+    pass
+
+
+def codes_of(exchange: ExchangeMap, name: str) -> dict[str, int]:
+    """The codes an INT command takes, as its map comment lists them ('0 OFF, 1 CONVENTIONAL, 2 SENSOR')."""
+    entry = exchange[name]
+    pairs = re.findall(r"\b(\d+) ([A-Z]{2,})\b", entry.comment)
+    if not pairs:
+        raise ValueError(f"{name} ({entry.address}): its map comment {entry.comment!r} lists no codes")
+    return {word.lower(): int(code) for code, word in pairs}
+
+
+@dataclass(frozen=True)
+class Vocabulary:
+    """What the exchange map says the HMI can ask and see."""
+    modes: dict[str, int]                     # 'off' -> 0 ...
+    sources: dict[str, int]                   # 'auto' -> 0, 'optical' -> 1
+    settings: dict[str, str]                  # 'sensor_ahead_m' -> 'cfg_sensor_ahead_m'
+    sections: dict[str, list[str]]            # side -> coil names, section 1 first
+    totals: dict[tuple[str, str], str]        # (mode, side) -> 'tot_conv_left_l'
+
+    @classmethod
+    def from_map(cls, exchange: ExchangeMap) -> "Vocabulary":
+        modes = codes_of(exchange, "cmd_mode")
+        names = list(exchange.entries)
+        settings = {}
+        for n in names:
+            if n.startswith("cfg_") and exchange[n].writer == "gateway":
+                key = n[len("cfg_"):]
+                if not any(key.endswith(unit) for unit in SETTING_LIMITS):
+                    raise ValueError(f"{n}: no limits known for a setting with this unit (known: "
+                                     f"{', '.join(SETTING_LIMITS)})")
+                settings[key] = n
+        sections = {}
+        for side in SIDES:
+            found = sorted((int(m.group(1)), n) for n in names if (m := re.fullmatch(rf"do_sec_{side}_(\d+)", n)))
+            sections[side] = [n for _, n in found]
+        totals = {}
+        for n in names:
+            if m := re.fullmatch(r"tot_([a-z]+)_(left|right)_l", n):
+                mode = [k for k in modes if k.startswith(m.group(1))]
+                if len(mode) != 1:
+                    raise ValueError(f"{n}: {m.group(1)!r} names no single mode of cmd_mode ({', '.join(modes)})")
+                totals[(mode[0], m.group(2))] = n
+        return cls(modes, codes_of(exchange, "cmd_source"), settings, sections, totals)
+
+
+def status_names(vocab: Vocabulary) -> list[str]:
+    """Every variable one status scan reads."""
+    return ["st_heartbeat", "st_status", "st_alarms", "st_mode", "st_pressure_bar", "st_flow_lph",
+            "cmd_mode", "cmd_source", "cmd_compensate", "cmd_speed_mps",
+            "do_main_valve", "do_lamp_left", "do_lamp_right", "do_alarm",
+            *vocab.settings.values(), *vocab.totals.values(), *(n for s in SIDES for n in vocab.sections[s])]
+
+
+def _name_of(codes: dict[str, int], value) -> str:
+    return next((k for k, v in codes.items() if v == value), f"unknown ({value})")
+
+
+def decode_status(values: dict, exchange: ExchangeMap, vocab: Vocabulary) -> dict:
+    """One status scan as the HMI sees it: names for codes and bits, km/h, l/min, bar, litres."""
+    status = exchange.status_names(values["st_status"])
+    totals: dict[str, dict[str, float]] = {}
+    for (mode, side), name in vocab.totals.items():
+        totals.setdefault(mode, {})[side] = round(values[name], 3)
+    return {
+        "mode": _name_of(vocab.modes, values["st_mode"]),
+        "mode_commanded": _name_of(vocab.modes, values["cmd_mode"]),
+        "source": _name_of(vocab.sources, values["cmd_source"]),
+        "source_active": "lidar" if "STS_SOURCE_LIDAR" in status else "optical",
+        "compensate": values["cmd_compensate"] == 1,
+        "valves": {**{side: [bool(values[n]) for n in vocab.sections[side]] for side in SIDES},
+                   "main": bool(values["do_main_valve"])},
+        "lamps": {"left": bool(values["do_lamp_left"]), "right": bool(values["do_lamp_right"]),
+                  "alarm": bool(values["do_alarm"])},
+        "pressure_bar": round(values["st_pressure_bar"], 3),
+        "flow_lpm": round(values["st_flow_lph"] / 60.0, 3),
+        "speed_kmh": round(values["cmd_speed_mps"] * 3.6, 2),
+        "alarms": exchange.alarm_names(values["st_alarms"]),
+        "status": status,
+        "totals_l": totals,
+        "settings": {k: round(values[n], 4) for k, n in vocab.settings.items()},
+    }
+
+
+def parse_command(body, vocab: Vocabulary) -> dict[str, object]:
+    """A command from the HMI as map variables to write; anything unknown or out of range is refused."""
+    if not isinstance(body, dict):
+        raise CommandError("body", f"body: a command is a JSON object with some of {', '.join(COMMAND_FIELDS)}")
+    for key in body:
+        if key not in COMMAND_FIELDS:
+            raise CommandError(key, f"unknown field {key!r} (known: {', '.join(COMMAND_FIELDS)})")
+    if not body:
+        raise CommandError("body", f"body: empty command: give at least one of {', '.join(COMMAND_FIELDS)}")
+    out: dict[str, object] = {}
+    for field, var, codes in (("mode", "cmd_mode", vocab.modes), ("source", "cmd_source", vocab.sources)):
+        if field in body:
+            value = body[field]
+            if not isinstance(value, str) or value not in codes:
+                raise CommandError(field, f"{field}: {value!r} is not one of {', '.join(codes)}")
+            out[var] = codes[value]
+    if "compensate" in body:
+        if not isinstance(body["compensate"], bool):
+            raise CommandError("compensate", f"compensate: {body['compensate']!r} is not true or false")
+        out["cmd_compensate"] = 1 if body["compensate"] else 0
+    if "settings" in body:
+        settings = body["settings"]
+        if not isinstance(settings, dict) or not settings:
+            raise CommandError("settings", f"settings: give an object with some of {', '.join(vocab.settings)}")
+        for key, value in settings.items():
+            where = f"settings.{key}"
+            if key not in vocab.settings:
+                raise CommandError(where, f"{where}: unknown setting (known: {', '.join(vocab.settings)})")
+            lo, hi = next(lim for unit, lim in SETTING_LIMITS.items() if key.endswith(unit))
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise CommandError(where, f"{where}: {value!r} is not a number")
+            if not lo <= value <= hi:
+                raise CommandError(where, f"{where}: {value} is outside {lo}..{hi} {key.rsplit('_', 1)[1]}")
+            out[vocab.settings[key]] = float(value)
+    return out
+
+
+class GatewayService:
+    """The PLC link, its status scan and flow-log reader, and the HTTP API (start() / stop())."""
+
+    def __init__(self, connect: Callable[[], PlcLink], logbook_path: Path | str, *,
+                 exchange: ExchangeMap | None = None, static_dir: Path | str | None = None,
+                 host: str = "127.0.0.1", port: int = 0,
+                 poll_s: float = POLL_PERIOD_S, retry_s: float = RETRY_PERIOD_S):
+        self.connect = connect
+        self.logbook_path = Path(logbook_path)
+        self.exchange = exchange or load()
+        self.vocab = Vocabulary.from_map(self.exchange)
+        self.names = status_names(self.vocab)
+        self.static_dir = Path(static_dir).resolve() if static_dir is not None else None
+        if self.static_dir is not None and not (self.static_dir / "index.html").is_file():
+            raise FileNotFoundError(f"{self.static_dir}: no index.html to serve")
+        self.poll_s, self.retry_s = poll_s, retry_s
+        self._link: PlcLink | None = None
+        self._link_lock = threading.Lock()       # one request at a time on the link
+        self._state_lock = threading.Lock()
+        self._snapshot: dict | None = None
+        self._link_state = {"link": "connecting", "link_error": None, "link_since": time.time()}
+        self._heartbeat: tuple[int, float] | None = None   # last value, when it last changed (monotonic)
+        self._log = {"last_seq": 0, "records_stored": 0, "gaps": 0}
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._httpd = ThreadingHTTPServer((host, port), _handler_for(self))
+        self._httpd.daemon_threads = True
+        self._http_thread: threading.Thread | None = None
+
+    # ------------------------------------------------------------ lifecycle
+    @property
+    def port(self) -> int:
+        return self._httpd.server_address[1]
+
+    @property
+    def url(self) -> str:
+        return f"http://{self._httpd.server_address[0]}:{self.port}/"
+
+    def start(self) -> "GatewayService":
+        Logbook(self.logbook_path).close()       # a bad logbook path fails here, not in the thread
+        self._thread = threading.Thread(target=self._run, name="gateway-plc", daemon=True)
+        self._thread.start()
+        self._http_thread = threading.Thread(target=self._httpd.serve_forever, name="gateway-http", daemon=True)
+        self._http_thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._httpd.shutdown()
+        self._httpd.server_close()
+        if self._thread is not None:
+            self._thread.join(5)
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    # ------------------------------------------------------------ the PLC thread
+    def _set_link(self, state: str, error: str | None) -> None:
+        with self._state_lock:
+            if self._link_state["link"] != state or self._link_state["link_error"] != error:
+                self._link_state = {"link": state, "link_error": error, "link_since": time.time()}
+            if state != "up":
+                self._snapshot = None              # values from a lost link are not shown as current
+                self._heartbeat = None
+
+    def _drop_link(self, error: str) -> None:
+        with self._link_lock:
+            link, self._link = self._link, None
+        if link is not None:
+            try:
+                link.close()
+            except Exception:                      # closing a broken link may fail too; it is gone either way
+                pass
+        self._set_link("down", error)
+
+    def _run(self) -> None:
+        book = Logbook(self.logbook_path)          # sqlite objects stay in the thread that made them
+        reader: FlowLogReader | None = None
+        try:
+            while not self._stop.is_set():
+                if self._link is None:
+                    try:
+                        link = self.connect()
+                    except Exception as exc:       # any failure to connect is reported, then retried
+                        self._set_link("down", str(exc) or type(exc).__name__)
+                        self._stop.wait(self.retry_s)
+                        continue
+                    with self._link_lock:
+                        self._link = link
+                    reader = FlowLogReader(link, last_seq=book.last_seq())
+                t0 = time.monotonic()
+                try:
+                    with self._link_lock:
+                        values = self._link.read(self.names)
+                        records, gaps = reader.step()
+                    book.add(records, gaps)
+                    self._update(values, len(records), len(gaps), reader.last_seq)
+                except Exception as exc:           # PlcLinkError, a socket error, a client bug: never fatal
+                    self._drop_link(str(exc) if isinstance(exc, PlcLinkError) else f"{type(exc).__name__}: {exc}")
+                    self._stop.wait(self.retry_s)
+                    continue
+                self._stop.wait(max(0.0, self.poll_s - (time.monotonic() - t0)))
+        finally:
+            book.close()
+            if self._link is not None:
+                self._drop_link("service stopped")
+
+    def _update(self, values: dict, n_records: int, n_gaps: int, last_seq: int) -> None:
+        snap = decode_status(values, self.exchange, self.vocab)
+        now = time.monotonic()
+        with self._state_lock:
+            hb = values["st_heartbeat"]
+            if self._heartbeat is None:
+                self._heartbeat = (hb, None)           # a first value proves nothing yet
+            elif hb != self._heartbeat[0]:
+                self._heartbeat = (hb, now)
+            changed_at = self._heartbeat[1]
+            snap["plc_heartbeat"] = hb
+            snap["plc_heartbeat_age_s"] = None if changed_at is None else round(now - changed_at, 3)
+            snap["plc_running"] = changed_at is not None and now - changed_at < PLC_STALE_S
+            self._log["last_seq"] = last_seq
+            self._log["records_stored"] += n_records
+            self._log["gaps"] += n_gaps
+            snap["log"] = dict(self._log)
+            snap["updated_at"] = time.time()
+            self._snapshot = snap
+            self._link_state_up()
+
+    def _link_state_up(self) -> None:
+        if self._link_state["link"] != "up":
+            self._link_state = {"link": "up", "link_error": None, "link_since": time.time()}
+
+    # ------------------------------------------------------------ what the API does
+    def status(self) -> dict:
+        with self._state_lock:
+            out = dict(self._link_state)
+            snap = self._snapshot
+        if snap is None:
+            return {**out, "plc_running": False}
+        return {**out, **snap, "age_s": round(time.time() - snap["updated_at"], 3)}
+
+    def command(self, body) -> dict[str, object]:
+        """Validate and write a command; raises CommandError, LinkDown or PlcLinkError."""
+        values = parse_command(body, self.vocab)
+        if not self._link_lock.acquire(timeout=LOCK_WAIT_S):
+            raise LinkDown("the PLC link is busy (a request is hanging); try again")
+        try:
+            if self._link is None:
+                raise LinkDown(f"the PLC link is down: {self._link_state['link_error'] or 'connecting'}")
+            self._link.write(values)
+        finally:
+            self._link_lock.release()
+        return values
+
+    def log_since(self, since: int, limit: int = LOG_LIMIT) -> dict:
+        book = Logbook(self.logbook_path)      # its own connection: this runs in an HTTP thread
+        try:
+            records = [asdict(r) for r in book.records() if r.seq > since][:limit]
+            gaps = [asdict(g) for g in book.gaps() if g.last_missing > since]
+        finally:
+            book.close()
+        return {"since": since, "records": records, "gaps": gaps,
+                "next_since": records[-1]["seq"] if records else since}
+
+
+def _handler_for(service: GatewayService):
+    class Handler(BaseHTTPRequestHandler):
+        server_version = "sprayer-gateway"
+
+        def log_message(self, format, *args):      # noqa: A002 - quiet: the HMI polls 4 times a second
+            pass
+
+        def _send(self, code: int, body: bytes, content_type: str) -> None:
+            self.send_response(code)
+            self.send_header("Content-Type", content_type)
+            self.send_header("Content-Length", str(len(body)))
+            self.send_header("Cache-Control", "no-store")
+            self.end_headers()
+            if self.command != "HEAD":
+                self.wfile.write(body)
+
+        def _json(self, code: int, obj) -> None:
+            self._send(code, json.dumps(obj).encode(), "application/json")
+
+        def _error(self, code: int, message: str, field: str | None = None) -> None:
+            self._json(code, {"error": message, **({"field": field} if field else {})})
+
+        def do_GET(self):
+            url = urlsplit(self.path)
+            if url.path == "/api/status":
+                return self._json(200, service.status())
+            if url.path == "/api/log":
+                query = parse_qs(url.query)
+                raw = query.get("since", ["0"])[-1]
+                if not raw.isdigit():
+                    return self._error(400, f"since: {raw!r} is not a record number >= 0", "since")
+                return self._json(200, service.log_since(int(raw)))
+            if url.path.startswith("/api/"):
+                return self._error(404, f"{url.path}: no such API (GET /api/status, /api/log; POST /api/command)")
+            return self._static(url.path)
+
+        do_HEAD = do_GET
+
+        def do_POST(self):
+            path = urlsplit(self.path).path
+            if path != "/api/command":
+                return self._error(405 if path.startswith("/api/") else 404, f"POST {path}: not accepted")
+            try:
+                length = int(self.headers.get("Content-Length", ""))
+            except ValueError:
+                return self._error(411, "a command needs a Content-Length", "body")
+            if length > MAX_BODY_BYTES:
+                return self._error(413, f"command of {length} bytes: at most {MAX_BODY_BYTES}", "body")
+            raw = self.rfile.read(length)
+            try:
+                body = json.loads(raw.decode("utf-8"))
+            except (UnicodeDecodeError, ValueError) as exc:
+                return self._error(400, f"body: not JSON: {exc}", "body")
+            try:
+                written = service.command(body)
+            except CommandError as exc:
+                return self._error(400, str(exc), exc.field)
+            except LinkDown as exc:
+                return self._error(503, str(exc))
+            except PlcLinkError as exc:
+                return self._error(502, str(exc))
+            return self._json(200, {"ok": True, "written": written})
+
+        def _static(self, path: str) -> None:
+            root = service.static_dir
+            if root is None:
+                return self._error(404, "this gateway serves no pages")
+            rel = unquote(path).lstrip("/") or "index.html"
+            target = (root / rel).resolve()
+            if not target.is_relative_to(root) or not target.is_file():
+                return self._error(404, f"{path}: not found")
+            ctype = mimetypes.guess_type(target.name)[0] or "application/octet-stream"
+            if ctype.startswith("text/") or ctype.endswith("javascript"):
+                ctype += "; charset=utf-8"
+            self._send(200, target.read_bytes(), ctype)
+
+    return Handler

@@ -1,0 +1,191 @@
+// Operator HMI: polls the gateway's /api/status every 250 ms and sends commands to /api/command.
+"use strict";
+
+const POLL_MS = 250;
+const FETCH_TIMEOUT_MS = 1000;
+const SVG_NS = "http://www.w3.org/2000/svg";
+
+// what an operator reads for the PLC's alarm bits (names from the exchange map; unknown ones shown as named)
+const ALARM_TEXT = {
+  ALM_ESTOP: "EMERGENCY STOP",
+  ALM_PRESSURE_LOW: "Pressure too low: spraying stopped",
+  ALM_PRESSURE_SENSOR: "Pressure transmitter fault",
+  ALM_FLOW_SENSOR: "Flowmeter fault",
+  ALM_GATEWAY_STALE: "LiDAR data stale: following the optical sensors",
+  ALM_SETPOINT_CLAMPED: "LiDAR rate out of range (limited)",
+  ALM_QUEUE_OVERFLOW: "Look-ahead queue overflow",
+  ALM_OPTICAL_LEFT: "Optical sensor LEFT fault",
+  ALM_OPTICAL_RIGHT: "Optical sensor RIGHT fault",
+  ALM_HEIGHT_LEFT: "Height sensor LEFT fault",
+  ALM_HEIGHT_RIGHT: "Height sensor RIGHT fault",
+  ALM_BAD_COMMAND: "PLC refused a command",
+  ALM_LEAD_LIMITED: "Delay compensation limited",
+  ALM_SPEED_INVALID: "Speed reading invalid",
+};
+
+const $ = (sel) => document.querySelector(sel);
+let builtSections = 0;
+let lastStatus = null;
+
+function svg(tag, attrs) {
+  const el = document.createElementNS(SVG_NS, tag);
+  for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, v);
+  return el;
+}
+
+// Two columns of sections, 1 lowest, with the spray fan pointing away from the sprayer.
+function buildBooms(n) {
+  const g = $("#sections");
+  g.replaceChildren();
+  const pitch = Math.min(52, 220 / n), h = pitch - 8, bottom = 300;
+  for (const side of ["left", "right"]) {
+    const x = side === "left" ? 190 : 410, out = side === "left" ? 40 : 600, edge = side === "left" ? x : x + 40;
+    g.appendChild(svg("path", {class: "pipe", d: `M${x + 20} ${bottom + h} L${x + 20} ${bottom - (n - 1) * pitch}` +
+                                              ` M${x + 20} 200 L${side === "left" ? 250 : 390} 200`}));
+    for (let k = 1; k <= n; k++) {
+      const y = bottom - (k - 1) * pitch;
+      const sec = svg("g", {id: `sec-${side}-${k}`, class: "section"});
+      sec.appendChild(svg("polygon", {class: "spray",
+        points: `${edge},${y + h * 0.35} ${edge},${y + h * 0.65} ${out},${y + h + 6} ${out},${y - 6}`}));
+      sec.appendChild(svg("rect", {class: "body", x: x, y: y, width: 40, height: h, rx: 6}));
+      const t = svg("text", {class: "num", x: x + 20, y: y + h / 2 + 9});
+      t.textContent = String(k);
+      sec.appendChild(t);
+      g.appendChild(sec);
+    }
+  }
+  builtSections = n;
+}
+
+function fmt(v, digits) {
+  return typeof v === "number" && isFinite(v) ? v.toFixed(digits) : "—";
+}
+
+function setLink(cls, text) {
+  const el = $("#link");
+  el.className = "pill " + cls;
+  el.textContent = text;
+}
+
+function render(s) {
+  lastStatus = s;
+  const live = s.link === "up";
+  document.body.classList.toggle("nolink", !live);
+  if (!live) {
+    setLink("down", "PLC LINK DOWN" + (s.link_error ? ": " + s.link_error : ""));
+  } else if (!s.plc_running) {
+    setLink("stale", "PLC NOT SCANNING");
+  } else {
+    setLink("up", "PLC OK");
+  }
+  for (const b of document.querySelectorAll(".mode")) {
+    b.classList.toggle("active", live && s.mode === b.dataset.mode);
+    b.classList.toggle("requested", live && s.mode_commanded === b.dataset.mode);
+  }
+  for (const b of document.querySelectorAll(".source")) b.classList.toggle("active", live && s.source === b.dataset.source);
+  const comp = $("#compensate");
+  comp.classList.toggle("on", live && s.compensate === true);
+  comp.querySelector("b").textContent = live && s.compensate ? "ON" : "OFF";
+
+  const valves = live ? s.valves : null;
+  const n = valves ? valves.left.length : builtSections || 5;
+  if (n !== builtSections) buildBooms(n);
+  for (const side of ["left", "right"]) {
+    for (let k = 1; k <= n; k++) $(`#sec-${side}-${k}`).classList.toggle("open", !!(valves && valves[side][k - 1]));
+    $(`#lamp-${side}`).classList.toggle("on", live && s.lamps[side]);
+  }
+  $("#main-valve").classList.toggle("open", !!(valves && valves.main));
+  $("#activity").textContent = live ? activity(s) : "";
+
+  $("#pressure").textContent = live ? fmt(s.pressure_bar, 1) : "—";
+  $("#flow").textContent = live ? fmt(s.flow_lpm, 1) : "—";
+  $("#speed").textContent = live ? fmt(s.speed_kmh, 1) : "—";
+  renderAlarms(live ? s.alarms : null);
+  renderTotals(live ? s.totals_l : null);
+}
+
+function activity(s) {
+  const st = new Set(s.status);
+  const words = [];
+  words.push(st.has("STS_SPRAYING") ? "SPRAYING" : "not spraying");
+  if (!st.has("STS_MAIN_SWITCH")) words.push("main switch OFF");
+  if (s.mode === "sensor") words.push(s.source_active === "lidar" ? "following LiDAR" : "following optical sensors");
+  if (st.has("STS_BELOW_MIN_SPEED") && s.mode === "sensor") words.push("too slow for sensor mode");
+  return words.join(" · ");
+}
+
+function renderAlarms(alarms) {
+  const ul = $("#alarms");
+  ul.replaceChildren();
+  const items = alarms === null ? [["LINK", "No data from the PLC"]] : alarms.map((a) => [a, ALARM_TEXT[a] || a]);
+  if (items.length === 0) {
+    const li = document.createElement("li");
+    li.className = "none";
+    li.textContent = "none";
+    ul.appendChild(li);
+  }
+  for (const [name, text] of items) {
+    const li = document.createElement("li");
+    li.dataset.name = name;
+    li.textContent = text;
+    ul.appendChild(li);
+  }
+}
+
+function renderTotals(totals) {
+  const body = $("#totals tbody");
+  body.replaceChildren();
+  if (!totals) return;
+  for (const [mode, sides] of Object.entries(totals)) {
+    const tr = document.createElement("tr");
+    tr.dataset.mode = mode;
+    const both = (sides.left || 0) + (sides.right || 0);
+    for (const [cls, text] of [["mode", mode[0].toUpperCase() + mode.slice(1)], ["left", fmt(sides.left, 1)],
+                               ["right", fmt(sides.right, 1)], ["both", fmt(both, 1)]]) {
+      const td = document.createElement("td");
+      td.className = cls;
+      td.textContent = text;
+      tr.appendChild(td);
+    }
+    body.appendChild(tr);
+  }
+}
+
+async function fetchJson(url, options) {
+  const ctrl = new AbortController();
+  const timer = setTimeout(() => ctrl.abort(), FETCH_TIMEOUT_MS);
+  try {
+    const r = await fetch(url, {...options, signal: ctrl.signal, cache: "no-store"});
+    const body = await r.json();
+    return {ok: r.ok, status: r.status, body};
+  } finally {
+    clearTimeout(timer);
+  }
+}
+
+async function poll() {
+  try {
+    const r = await fetchJson("/api/status");
+    render(r.body);
+  } catch (e) {
+    render({link: "down", link_error: "gateway unreachable"});
+  }
+  setTimeout(poll, POLL_MS);
+}
+
+async function send(command) {
+  const msg = $("#message");
+  try {
+    const r = await fetchJson("/api/command", {method: "POST", headers: {"Content-Type": "application/json"},
+                                               body: JSON.stringify(command)});
+    msg.textContent = r.ok ? "" : (r.body.error || `refused (${r.status})`);
+  } catch (e) {
+    msg.textContent = "gateway unreachable: command not sent";
+  }
+}
+
+for (const b of document.querySelectorAll(".mode")) b.addEventListener("click", () => send({mode: b.dataset.mode}));
+for (const b of document.querySelectorAll(".source")) b.addEventListener("click", () => send({source: b.dataset.source}));
+$("#compensate").addEventListener("click", () => send({compensate: !(lastStatus && lastStatus.compensate)}));
+buildBooms(5);
+poll();

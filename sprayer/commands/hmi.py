@@ -1,0 +1,207 @@
+"""`sprayer hmi [--plc HOST:PORT | --simulate] [--port N]`: the operator HMI.
+
+The gateway service (gateway.service) is the one Modbus master of the PLC and
+serves the HMI's pages (hmi/static) on 127.0.0.1. With --simulate (the
+default without --plc) the PLC is the soft PLC running the sprayer program
+in real time behind a Modbus server on an ephemeral port, with a scripted
+field around it: pump pressure, main switch and e-stop chain healthy, a
+tractor at a steady speed and rows of trees passing the optical sensors.
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+MAX_CATCHUP_TICKS = 50         # after a stall, at most this many scans run with one set of inputs
+
+
+@dataclass(frozen=True)
+class FieldScript:
+    """A tractor driving at a steady speed past two rows of evenly spaced trees."""
+    speed_mps: float = 1.5
+    tree_pitch_m: float = 4.0
+    canopy_length_m: float = 2.6
+    right_row_offset_m: float = 1.7       # the rows are not in step, so both sides show
+    canopy_distance_m: float = 1.2        # optical sensor to the canopy face
+    canopy_height_m: float = 2.6          # laser height reading over a tree
+    pump_bar: float = 6.0                 # supply pressure with every section shut
+    drop_bar_per_section: float = 0.15    # supply pressure lost per open section
+    section_lph: float = 72.0             # flow through one open section (1.2 l/min)
+
+    def canopy(self, x_m: float) -> tuple[bool, bool]:
+        """Is there canopy in front of the (left, right) optical sensor at distance x_m along the row?"""
+        def inside(x: float) -> bool:
+            return x % self.tree_pitch_m < self.canopy_length_m
+        return inside(x_m), inside(x_m + self.right_row_offset_m)
+
+
+class SimulatedSprayer:
+    """The soft PLC with the sprayer program scanning in real time, served over Modbus TCP on
+    127.0.0.1, its inputs driven by a FieldScript. The hardware inputs are set on the soft PLC
+    directly, as wires would; the ground speed too, standing in for the GNSS receiver.
+    Tests and demos may change main_switch, estop_ok and canopy (None = scripted rows,
+    or a fixed (left, right) pair) while it runs."""
+
+    def __init__(self, field: FieldScript = FieldScript(), port: int = 0):
+        from gateway.plc.exchange_map import load
+        from sim_plc.plant.params import PlantParams
+        from sim_plc.program import load_sprayer
+        self.field = field
+        self.plc = load_sprayer()
+        self.exchange = load()
+        self._params = PlantParams()       # the transmitters' full scales
+        self._port_wanted = port
+        self.main_switch = True
+        self.estop_ok = True
+        self.canopy: tuple[bool, bool] | None = None
+        self.server = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._setters = {n: self.plc.accessor(self.exchange[n].address)[1]
+                         for n in ("di_main_switch", "di_estop_ok", "di_mode_sensor", "ai_pressure", "ai_flow",
+                                   "ai_optical_left", "ai_optical_right", "ai_height_left", "ai_height_right",
+                                   "cmd_speed_mps")}
+        self._valves = [self.plc.accessor(self.exchange[n].address)[0]
+                        for n in self.exchange.entries if n.startswith("do_sec_")]
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def get(self, name: str):
+        """A PLC variable by its exchange-map name (read in-process, not over Modbus)."""
+        with self.plc.lock:
+            return self.plc.get(self.exchange[name].address)
+
+    def _inputs(self, t_s: float) -> None:
+        from sim_plc.plant.signals import ma_raw, volt_raw
+        f, p, s = self.field, self._params, self._setters
+        left, right = self.canopy if self.canopy is not None else f.canopy(f.speed_mps * t_s)
+        n_open = sum(bool(g()) for g in self._valves)
+        s["di_main_switch"](self.main_switch)
+        s["di_estop_ok"](self.estop_ok)
+        s["di_mode_sensor"](False)
+        s["ai_pressure"](ma_raw(f.pump_bar - f.drop_bar_per_section * n_open, p.pressure_fs_bar))
+        s["ai_flow"](ma_raw(f.section_lph * n_open / 3600.0, p.flow_fs_lps))
+        for side, present in (("left", left), ("right", right)):
+            # a sensor that sees nothing reads its full scale; no canopy has no height
+            s[f"ai_optical_{side}"](volt_raw(f.canopy_distance_m if present else p.optical_range_m,
+                                             p.optical_range_m))
+            s[f"ai_height_{side}"](volt_raw(f.canopy_height_m if present else 0.0, p.height_range_m))
+        s["cmd_speed_mps"](f.speed_mps)
+
+    def _run(self) -> None:
+        plc, tick = self.plc, self.plc.tick_ms
+        start = time.monotonic()
+        done = 0
+        while not self._stop.is_set() and plc.fault is None:
+            due = int((time.monotonic() - start) * 1000.0 / tick)
+            if due > done:
+                n = min(due - done, MAX_CATCHUP_TICKS)
+                with plc.lock:
+                    self._inputs(done * tick / 1000.0)
+                    plc.scan(n)
+                done = due if n < due - done else done + n     # a long stall is skipped, not replayed
+            self._stop.wait(max(0.0, start + (done + 1) * tick / 1000.0 - time.monotonic()))
+
+    def start(self) -> "SimulatedSprayer":
+        from sim_plc.modbus_server import ModbusPlcServer
+        with self.plc.lock:
+            self._inputs(0.0)
+        self.server = ModbusPlcServer(self.plc, host="127.0.0.1", port=self._port_wanted).start()
+        self._thread = threading.Thread(target=self._run, name="soft-plc-realtime", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5)
+        if self.server is not None:
+            self.server.stop()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def _plc_address(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"--plc {text!r}: expected HOST:PORT, e.g. 192.168.1.10:502")
+    return host, int(port)
+
+
+def wait_link_up(service, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if service.status()["link"] == "up":
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _cmd(args) -> int:
+    import hmi
+    from gateway.plc.link import ModbusLink
+    from gateway.service import GatewayService
+    sim = None
+    try:
+        if args.plc:
+            host, port = _plc_address(args.plc)
+        else:
+            sim = SimulatedSprayer().start()
+            host, port = "127.0.0.1", sim.port
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    logbook = Path(args.logbook) if args.logbook else None
+    if logbook is None:
+        if sim is not None:     # a fresh soft PLC numbers its log from 1 again: a fresh logbook
+            logbook = Path(tempfile.mkdtemp(prefix="sprayer-hmi-")) / "logbook.sqlite"
+        else:
+            logbook = Path("out/hmi/logbook.sqlite")
+    logbook.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        service = GatewayService(lambda: ModbusLink(host, port), logbook, static_dir=hmi.STATIC_DIR,
+                                 port=args.port).start()
+    except OSError as exc:
+        print(f"error: cannot serve the HMI on 127.0.0.1:{args.port}: {exc}", file=sys.stderr)
+        if sim is not None:
+            sim.stop()
+        return 1
+    if sim is not None and wait_link_up(service):
+        service.command({"source": "optical"})      # no LiDAR feed runs here: follow the optical sensors
+    where = f"simulated PLC on 127.0.0.1:{port}" if sim is not None else f"PLC at {host}:{port}"
+    print(f"HMI: {service.url}  ({where}, logbook {logbook})", flush=True)
+    try:
+        if args.seconds is None:
+            while True:
+                time.sleep(3600)
+        time.sleep(args.seconds)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        service.stop()
+        if sim is not None:
+            sim.stop()
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("hmi", help="the operator HMI in a browser, through the gateway service")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--plc", metavar="HOST:PORT", default=None, help="the PLC's Modbus TCP server")
+    where.add_argument("--simulate", action="store_true",
+                       help="the soft PLC with a scripted field (the default without --plc)")
+    p.add_argument("--port", type=int, default=8080, help="HTTP port on 127.0.0.1 (0: any free port; default 8080)")
+    p.add_argument("--logbook", default=None,
+                   help="SQLite logbook (default: out/hmi/logbook.sqlite; with --simulate a fresh temporary one)")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: Ctrl-C)")
+    p.set_defaults(func=_cmd)

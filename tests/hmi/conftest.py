@@ -1,0 +1,36 @@
+"""Fixtures of the HMI tests: the soft PLC in real time behind Modbus TCP, the gateway service
+as its one master (serving the HMI's pages). All on 127.0.0.1, port 0."""
+from __future__ import annotations
+
+import pytest
+
+import hmi
+from gateway.plc.link import ModbusLink
+from gateway.service import GatewayService
+from hmi_helpers import post
+from sprayer.commands.hmi import SimulatedSprayer, wait_link_up
+
+
+@pytest.fixture(scope="package")
+def sim():
+    with SimulatedSprayer() as s:
+        yield s
+
+
+@pytest.fixture(scope="package")
+def service(sim, tmp_path_factory):
+    book = tmp_path_factory.mktemp("hmi") / "logbook.sqlite"
+    with GatewayService(lambda: ModbusLink("127.0.0.1", sim.port), book, static_dir=hmi.STATIC_DIR) as svc:
+        assert wait_link_up(svc), svc.status()
+        yield svc
+
+
+@pytest.fixture
+def field(sim, service):
+    """A known field for one test: rows scripted, switches healthy, mode OFF, optical source; restored after."""
+    def reset():
+        sim.canopy, sim.estop_ok, sim.main_switch = (False, False), True, True
+        assert post(service, {"mode": "off", "source": "optical", "compensate": False})[0] == 200
+    reset()
+    yield sim
+    reset()
