@@ -26,6 +26,7 @@ const ALARM_TEXT = {
 const $ = (sel) => document.querySelector(sel);
 let builtSections = 0;
 let lastStatus = null;
+let shownAlarms = null, shownTotals = null;
 
 function svg(tag, attrs) {
   const el = document.createElementNS(SVG_NS, tag);
@@ -101,6 +102,9 @@ function render(s) {
   $("#flow").textContent = live ? fmt(s.flow_lpm, 1) : "—";
   $("#speed").textContent = live ? fmt(s.speed_kmh, 1) : "—";
   renderAlarms(live ? s.alarms : null);
+  const pill = $("#alarm-pill"), count = live ? s.alarms.length : 0;
+  pill.hidden = count === 0;
+  pill.textContent = count === 1 ? "1 ALARM" : `${count} ALARMS`;
   renderTotals(live ? s.totals_l : null);
 }
 
@@ -115,9 +119,12 @@ function activity(s) {
 }
 
 function renderAlarms(alarms) {
+  const items = alarms === null ? [["LINK", "No data from the PLC"]] : alarms.map((a) => [a, ALARM_TEXT[a] || a]);
+  const key = JSON.stringify(items);
+  if (key === shownAlarms) return;      // rebuilt only when it changes: no flicker, nothing to re-read
+  shownAlarms = key;
   const ul = $("#alarms");
   ul.replaceChildren();
-  const items = alarms === null ? [["LINK", "No data from the PLC"]] : alarms.map((a) => [a, ALARM_TEXT[a] || a]);
   if (items.length === 0) {
     const li = document.createElement("li");
     li.className = "none";
@@ -134,20 +141,27 @@ function renderAlarms(alarms) {
 
 function renderTotals(totals) {
   const body = $("#totals tbody");
-  body.replaceChildren();
-  if (!totals) return;
-  for (const [mode, sides] of Object.entries(totals)) {
-    const tr = document.createElement("tr");
-    tr.dataset.mode = mode;
-    const both = (sides.left || 0) + (sides.right || 0);
-    for (const [cls, text] of [["mode", mode[0].toUpperCase() + mode.slice(1)], ["left", fmt(sides.left, 1)],
-                               ["right", fmt(sides.right, 1)], ["both", fmt(both, 1)]]) {
-      const td = document.createElement("td");
-      td.className = cls;
-      td.textContent = text;
-      tr.appendChild(td);
+  const modes = totals ? Object.keys(totals) : [];
+  if (JSON.stringify(modes) !== shownTotals) {          // one row per mode, made once
+    shownTotals = JSON.stringify(modes);
+    body.replaceChildren();
+    for (const mode of modes) {
+      const tr = document.createElement("tr");
+      tr.dataset.mode = mode;
+      for (const cls of ["name", "left", "right", "both"]) {
+        const td = document.createElement("td");
+        td.className = cls;
+        tr.appendChild(td);
+      }
+      tr.firstChild.textContent = mode[0].toUpperCase() + mode.slice(1);
+      body.appendChild(tr);
     }
-    body.appendChild(tr);
+  }
+  for (const mode of modes) {
+    const sides = totals[mode], tr = body.querySelector(`tr[data-mode="${mode}"]`);
+    tr.querySelector(".left").textContent = fmt(sides.left, 1);
+    tr.querySelector(".right").textContent = fmt(sides.right, 1);
+    tr.querySelector(".both").textContent = fmt((sides.left || 0) + (sides.right || 0), 1);
   }
 }
 
