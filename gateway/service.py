@@ -20,6 +20,7 @@ import json
 import math
 import mimetypes
 import re
+import sqlite3
 import threading
 import time
 from dataclasses import asdict, dataclass
@@ -199,7 +200,7 @@ class GatewayService:
         self._snapshot: dict | None = None
         self._link_state = {"link": "connecting", "link_error": None, "link_since": time.time()}
         self._heartbeat: tuple[int, float] | None = None   # last value, when it last changed (monotonic)
-        self._log = {"last_seq": 0, "records_stored": 0, "gaps": 0}
+        self._log = {"last_seq": 0, "records_stored": 0, "gaps": 0, "error": None}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._httpd = ThreadingHTTPServer((host, port), _handler_for(self))
@@ -269,25 +270,35 @@ class GatewayService:
                         continue
                     with self._link_lock:
                         self._link = link
-                    reader = FlowLogReader(link, last_seq=book.last_seq())
+                    try:
+                        last_seq = book.last_seq()
+                    except sqlite3.Error:          # re-reading is harmless: the logbook ignores duplicates
+                        last_seq = reader.last_seq if reader is not None else 0
+                    reader = FlowLogReader(link, last_seq=last_seq)
                 t0 = time.monotonic()
                 try:
                     with self._link_lock:
                         values = self._link.read(self.names)
                         records, gaps = reader.step()
-                    book.add(records, gaps)
-                    self._update(values, len(records), len(gaps), reader.last_seq)
                 except Exception as exc:           # PlcLinkError, a socket error, a client bug: never fatal
                     self._drop_link(str(exc) if isinstance(exc, PlcLinkError) else f"{type(exc).__name__}: {exc}")
                     self._stop.wait(self.retry_s)
                     continue
+                try:
+                    book.add(records, gaps)
+                    log_error = None
+                except sqlite3.Error as exc:       # not the link's fault: ask the PLC for those records again
+                    log_error = f"logbook {self.logbook_path}: {exc}"
+                    reader = FlowLogReader(self._link, last_seq=records[0].seq - 1 if records else reader.last_seq)
+                    records, gaps = [], []
+                self._update(values, len(records), len(gaps), reader.last_seq, log_error)
                 self._stop.wait(max(0.0, self.poll_s - (time.monotonic() - t0)))
         finally:
             book.close()
             if self._link is not None:
                 self._drop_link("service stopped")
 
-    def _update(self, values: dict, n_records: int, n_gaps: int, last_seq: int) -> None:
+    def _update(self, values: dict, n_records: int, n_gaps: int, last_seq: int, log_error: str | None) -> None:
         snap = decode_status(values, self.exchange, self.vocab)
         now = time.monotonic()
         with self._state_lock:
@@ -303,6 +314,7 @@ class GatewayService:
             self._log["last_seq"] = last_seq
             self._log["records_stored"] += n_records
             self._log["gaps"] += n_gaps
+            self._log["error"] = log_error
             snap["log"] = dict(self._log)
             snap["updated_at"] = time.time()
             self._snapshot = snap

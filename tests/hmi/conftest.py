@@ -7,7 +7,7 @@ import pytest
 import hmi
 from gateway.plc.link import ModbusLink
 from gateway.service import GatewayService
-from hmi_helpers import post
+from hmi_helpers import post, status, wait_until
 from sprayer.commands.hmi import SimulatedSprayer, wait_link_up
 
 
@@ -27,10 +27,13 @@ def service(sim, tmp_path_factory):
 
 @pytest.fixture
 def field(sim, service):
-    """A known field for one test: rows scripted, switches healthy, mode OFF, optical source; restored after."""
+    """A known field for one test, seen through the service: no canopy, switches healthy, mode OFF,
+    optical source, no compensation; restored after."""
     def reset():
         sim.canopy, sim.estop_ok, sim.main_switch = (False, False), True, True
         assert post(service, {"mode": "off", "source": "optical", "compensate": False})[0] == 200
+        wait_until(lambda: (s := status(service)).get("mode") == "off" and s["source"] == "optical"
+                   and not s["compensate"] and not s["valves"]["main"], what="the service showing the reset")
     reset()
     yield sim
     reset()
