@@ -71,7 +71,8 @@ function setLink(cls, text) {
 function render(s) {
   lastStatus = s;
   const live = s.link === "up";
-  document.body.classList.toggle("nolink", !live);
+  // frozen values (no link, or a PLC that stopped scanning) must not look live
+  document.body.classList.toggle("nolink", !live || !s.plc_running);
   if (!live) {
     setLink("down", "PLC LINK DOWN" + (s.link_error ? ": " + s.link_error : ""));
   } else if (!s.plc_running) {

@@ -141,3 +141,7 @@ def test_link_down_is_shown(browser, tmp_path):
         wait_until(lambda: _text(browser, "#link").startswith("PLC LINK DOWN"), what="the link-down banner")
         assert f"127.0.0.1:{port}" in _text(browser, "#link")
         assert _text(browser, "#pressure") == "—" and "nolink" in _classes(browser, "body")
+        assert _text(browser, '#alarms li[data-name="LINK"]') == "No data from the PLC"
+        shot = tmp_path / "hmi_link_down.png"
+        browser.save_screenshot(str(shot))
+        print(f"screenshot: {shot}")
