@@ -10,20 +10,33 @@ import numpy as np
 
 from gateway.canopy.params import CanopyParams
 from gateway.canopy.projection import ScanProjector, beam_trig
-from gateway.plc.link import PlcLink
+from typing import Protocol
+
 from gateway.setpoints import Boom, SectionSetpoints, section_setpoints
 
 
+class Writer(Protocol):
+    def write(self, values: dict[str, object]) -> None: ...
+
+
 class LidarFeed:
-    def __init__(self, link: PlcLink, beams: int, angle_min: float, angle_increment: float,
+    """`writer` is a PlcLink or anything with its write(); the LiDAR's offset ahead of
+    the nozzles is written with the first scan and again after reconfigure()."""
+
+    def __init__(self, writer: Writer, beams: int, angle_min: float, angle_increment: float,
                  params: CanopyParams = CanopyParams(), boom: Boom = Boom(), lidar_ahead_m: float = 0.0):
         if not (lidar_ahead_m >= 0.0 and math.isfinite(lidar_ahead_m)):
             raise ValueError(f"lidar_ahead_m must be a distance >= 0 m, got {lidar_ahead_m}")
-        self.link, self.params, self.boom = link, params, boom
+        self.writer, self.params, self.boom = writer, params, boom
+        self.lidar_ahead_m = lidar_ahead_m
         self.projector = ScanProjector(*beam_trig(beams, angle_min, angle_increment, params), params)
         self.heartbeat = 0
         self.pushed = 0
-        link.write({"cfg_lidar_ahead_m": lidar_ahead_m})
+        self.configured = False
+
+    def reconfigure(self) -> None:
+        """Write the configuration again with the next scan (after the PLC link came back)."""
+        self.configured = False
 
     def push(self, ranges: np.ndarray, speed_mps: float) -> SectionSetpoints:
         """One scan: compute its setpoints and write them, the speed and a new heartbeat."""
@@ -33,6 +46,9 @@ class LidarFeed:
         values = sp.as_plc_values()
         values["cmd_speed_mps"] = speed_mps if math.isfinite(speed_mps) and speed_mps >= 0 else 0.0
         values["gw_heartbeat"] = self.heartbeat
-        self.link.write(values)
+        if not self.configured:
+            values["cfg_lidar_ahead_m"] = self.lidar_ahead_m
+        self.writer.write(values)
+        self.configured = True
         self.pushed += 1
         return sp

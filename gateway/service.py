@@ -335,15 +335,20 @@ class GatewayService:
     def command(self, body) -> dict[str, object]:
         """Validate and write a command; raises CommandError, LinkDown or PlcLinkError."""
         values = parse_command(body, self.vocab)
+        self.write(values)
+        return values
+
+    def write(self, values: dict[str, object]) -> None:
+        """Write through the service's one link (the live LiDAR feed uses this);
+        raises LinkDown while there is no link."""
         if not self._link_lock.acquire(timeout=LOCK_WAIT_S):
-            raise LinkDown("the PLC link is busy (a request is hanging); try again")
+            raise LinkDown("the PLC link is busy (a request is hanging)")
         try:
             if self._link is None:
                 raise LinkDown(f"the PLC link is down: {self._link_state['link_error'] or 'connecting'}")
             self._link.write(values)
         finally:
             self._link_lock.release()
-        return values
 
     def log_since(self, since: int, limit: int = LOG_LIMIT) -> dict:
         book = Logbook(self.logbook_path)      # its own connection: this runs in an HTTP thread

@@ -2,7 +2,7 @@
 # Installs everything the project needs into .venv (system packages via apt-get when root).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# Debian packages the project needs (none yet; the HMI's browser tests will add chromium).
+# Debian packages the project needs: Chromium and its driver for the HMI's browser tests.
 APT_PKGS="chromium chromium-driver"
 if [ -n "$APT_PKGS" ] && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   missing=""

@@ -46,11 +46,12 @@ class SimulatedSprayer:
     Tests and demos may change main_switch, estop_ok and canopy (None = scripted rows,
     or a fixed (left, right) pair) while it runs."""
 
-    def __init__(self, field: FieldScript = FieldScript(), port: int = 0):
+    def __init__(self, field: FieldScript = FieldScript(), port: int = 0, drive_speed: bool = True):
         from gateway.plc.exchange_map import load
         from sim_plc.plant.params import PlantParams
         from sim_plc.program import load_sprayer
         self.field = field
+        self.drive_speed = drive_speed     # False: the gateway's GNSS feed writes the speed
         self.plc = load_sprayer()
         self.exchange = load()
         self._params = PlantParams()       # the transmitters' full scales
@@ -92,7 +93,8 @@ class SimulatedSprayer:
             s[f"ai_optical_{side}"](volt_raw(f.canopy_distance_m if present else p.optical_range_m,
                                              p.optical_range_m))
             s[f"ai_height_{side}"](volt_raw(f.canopy_height_m if present else 0.0, p.height_range_m))
-        s["cmd_speed_mps"](f.speed_mps)
+        if self.drive_speed:
+            s["cmd_speed_mps"](f.speed_mps)
 
     def _run(self) -> None:
         plc, tick = self.plc, self.plc.tick_ms

@@ -1,0 +1,72 @@
+"""`sprayer gateway --plc HOST:PORT --lidar HOST[:PORT] [--gnss URL]`: the gateway
+on the sprayer. One PLC link (Modbus TCP) for everything: the HMI's API and
+pages, the flow log into the logbook, and the live LiDAR section setpoints
+with the GNSS speed and the heartbeat the PLC watches."""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+
+def _host_port(text: str, default_port: int | None, what: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = text, str(default_port) if default_port else ""
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{what} {text!r}: expected HOST:PORT")
+    return host, int(port)
+
+
+def _cmd(args) -> int:
+    import hmi
+    from gateway.gnss.serial_source import NmeaSerialSource
+    from gateway.lidar.ust import DEFAULT_PORT, UstLidar
+    from gateway.live import LiveSensors
+    from gateway.plc.link import ModbusLink
+    from gateway.service import GatewayService
+    try:
+        plc_host, plc_port = _host_port(args.plc, 502, "--plc")
+        lidar_host, lidar_port = _host_port(args.lidar, DEFAULT_PORT, "--lidar")
+        if args.lidar_ahead < 0:
+            raise ValueError(f"--lidar-ahead {args.lidar_ahead}: a distance >= 0 m")
+        gnss = NmeaSerialSource(args.gnss, baudrate=args.baud) if args.gnss else None
+    except (ValueError, ConnectionError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    logbook = Path(args.logbook)
+    logbook.parent.mkdir(parents=True, exist_ok=True)
+    service = GatewayService(lambda: ModbusLink(plc_host, plc_port), logbook, static_dir=hmi.STATIC_DIR,
+                             port=args.port).start()
+    live = LiveSensors(service, UstLidar(lidar_host, lidar_port), gnss, lidar_ahead_m=args.lidar_ahead).start()
+    print(f"gateway: PLC {plc_host}:{plc_port}, LiDAR {lidar_host}:{lidar_port}, GNSS {args.gnss or 'none'}; "
+          f"HMI {service.url}", flush=True)
+    try:
+        deadline = None if args.seconds is None else time.monotonic() + args.seconds
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        live.stop()
+        service.stop()
+    c = live.counts
+    print(f"scans {c.scans}, written {c.written}, skipped (no PLC link) {c.skipped_no_link}, GNSS fixes "
+          f"{c.gnss_fixes}" + (f"; last problem: {c.errors[-1]}" if c.errors else ""))
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gateway", help="the gateway on the sprayer: LiDAR + GNSS -> PLC setpoints, "
+                                              "flow log, HMI")
+    p.add_argument("--plc", required=True, metavar="HOST:PORT", help="the PLC's Modbus TCP server")
+    p.add_argument("--lidar", required=True, metavar="HOST[:PORT]", help="the UST-10LX (SCIP 2.0, port 10940)")
+    p.add_argument("--gnss", default=None, metavar="URL",
+                   help="the GNSS receiver: a serial port (/dev/ttyACM0) or a pyserial URL (socket://host:port)")
+    p.add_argument("--baud", type=int, default=38400, help="GNSS serial baud rate (default 38400)")
+    p.add_argument("--lidar-ahead", type=float, default=1.0,
+                   help="LiDAR ahead of the nozzles along travel, m (default 1.0)")
+    p.add_argument("--port", type=int, default=8080, help="HMI / API port on 127.0.0.1 (0: any free port)")
+    p.add_argument("--logbook", default="out/gateway/logbook.sqlite", help="SQLite logbook")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: Ctrl-C)")
+    p.set_defaults(func=_cmd)
