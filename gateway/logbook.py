@@ -1,6 +1,8 @@
 """The logbook: the PLC's flow records and the gaps in them, in SQLite.
 A record already stored is never duplicated (its sequence number is the
-key), so a reader that restarts after a crash simply carries on."""
+key within one PLC run), so a reader that restarts after a crash simply
+carries on; when the PLC itself restarted (its numbering began again) the
+records go to a new plc_run instead of being dropped as duplicates."""
 from __future__ import annotations
 
 import sqlite3
@@ -13,7 +15,7 @@ from gateway.plc.flowlog import FlowRecord, Gap
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS flow_log (
   plc_run INTEGER NOT NULL, seq INTEGER NOT NULL, time_ms INTEGER, flow_lph REAL, pressure_bar REAL,
-  left_l REAL, right_l REAL, valves INTEGER, mode INTEGER, alarms INTEGER,
+  left_l REAL, right_l REAL, valves INTEGER, mode INTEGER, alarms INTEGER, received_at REAL,
   PRIMARY KEY (plc_run, seq));
 CREATE TABLE IF NOT EXISTS flow_gaps (
   plc_run INTEGER NOT NULL, first_missing INTEGER NOT NULL, last_missing INTEGER NOT NULL, noticed_at REAL,
@@ -26,13 +28,22 @@ class Logbook:
     def __init__(self, path: Path | str):
         self.db = sqlite3.connect(str(path))
         self.db.executescript(SCHEMA)
-        self.plc_run = 1
+        row = self.db.execute("SELECT MAX(r) FROM (SELECT MAX(plc_run) AS r FROM flow_log "
+                              "UNION ALL SELECT MAX(plc_run) FROM flow_gaps)").fetchone()
+        self.plc_run = int(row[0] or 1)
 
-    def add(self, records: list[FlowRecord], gaps: list[Gap]) -> None:
+    def new_run(self) -> None:
+        """The PLC restarted: what comes now is another run of its numbering."""
+        if self.last_seq() or self.gaps():
+            self.plc_run += 1
+
+    def add(self, records: list[FlowRecord], gaps: list[Gap], received_at: float | None = None) -> None:
+        at = time.time() if received_at is None else received_at
         with self.db:
             self.db.executemany(
-                f"INSERT OR IGNORE INTO flow_log (plc_run, {', '.join(COLUMNS)}) VALUES (?{', ?' * len(COLUMNS)})",
-                [(self.plc_run, *astuple(r)) for r in records])
+                f"INSERT OR IGNORE INTO flow_log (plc_run, {', '.join(COLUMNS)}, received_at) "
+                f"VALUES (?{', ?' * len(COLUMNS)}, ?)",
+                [(self.plc_run, *astuple(r), at) for r in records])
             # a gap that grew while the reader caught up replaces its first report
             self.db.executemany("INSERT OR REPLACE INTO flow_gaps VALUES (?, ?, ?, ?)",
                                 [(self.plc_run, g.first_missing, g.last_missing, time.time()) for g in gaps])
@@ -40,6 +51,12 @@ class Logbook:
     def last_seq(self) -> int:
         row = self.db.execute("SELECT MAX(seq) FROM flow_log WHERE plc_run = ?", (self.plc_run,)).fetchone()
         return int(row[0] or 0)
+
+    def resume_point(self) -> tuple[int, int, float] | None:
+        """(seq, PLC time_ms, received_at) of the newest record of the current run."""
+        row = self.db.execute("SELECT seq, time_ms, received_at FROM flow_log WHERE plc_run = ? "
+                              "ORDER BY seq DESC LIMIT 1", (self.plc_run,)).fetchone()
+        return None if row is None else (int(row[0]), int(row[1]), float(row[2]))
 
     def records(self) -> list[FlowRecord]:
         rows = self.db.execute(f"SELECT {', '.join(COLUMNS)} FROM flow_log WHERE plc_run = ? ORDER BY seq",

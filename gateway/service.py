@@ -270,10 +270,11 @@ class GatewayService:
                     with self._link_lock:
                         self._link = link
                     try:
-                        last_seq = book.last_seq()
+                        resume = book.resume_point()
                     except sqlite3.Error:          # re-reading is harmless: the logbook ignores duplicates
-                        last_seq = reader.last_seq if reader is not None else 0
-                    reader = FlowLogReader(link, last_seq=last_seq)
+                        resume = None
+                    reader = FlowLogReader(link, last_seq=reader.last_seq if reader is not None else 0,
+                                           resume=resume, on_restart=book.new_run)
                 t0 = time.monotonic()
                 try:
                     with self._link_lock:

@@ -36,17 +36,58 @@ class Gap:
     last_missing: int
 
 
+# how far the PLC's uptime may fall behind the wall clock before a resumed
+# reader decides the PLC restarted (a log period, request time, clock drift)
+RESTART_SLACK_MS = 6000
+
+
 class FlowLogReader:
     """step() makes one exchange with the PLC and never waits, so it can run in a
-    loop that also scans the PLC; poll() repeats it until the reader has caught up."""
+    loop that also scans the PLC; poll() repeats it until the reader has caught up.
 
-    def __init__(self, link: PlcLink, last_seq: int = 0, answer_timeout_s: float = 1.0):
+    resume = (seq, time_ms, received_at) of the newest record already stored
+    (Logbook.resume_point()). The reader then first checks the PLC is still in
+    the same run: a PLC whose newest record is older than that one, or whose
+    uptime has not moved on with the wall clock since it was received,
+    restarted meanwhile; on_restart() is called and reading begins at 1."""
+
+    def __init__(self, link: PlcLink, last_seq: int = 0, answer_timeout_s: float = 1.0,
+                 resume: tuple[int, int, float] | None = None, on_restart=None, clock=time.time):
         self.link = link
-        self.last_seq = last_seq          # newest record already stored
+        self.last_seq = resume[0] if resume else last_seq   # newest record already stored
         self.pending: int | None = None   # request written, answer not yet seen
         self.answer_timeout_s = answer_timeout_s
         self.head = 0
         self.last_gap: Gap | None = None
+        self.resume, self.on_restart, self.clock = resume, on_restart, clock
+        self.verifying: int | None = None  # the head record asked for to check the run
+        self.restarts = 0
+
+    def _restarted(self) -> None:
+        self.restarts += 1
+        self.last_seq = 0
+        self.resume = None
+        if self.on_restart is not None:
+            self.on_restart()
+
+    def _verify(self, w: dict) -> bool:
+        """The same-run check of a resumed reader; True once it is done."""
+        seq, time_ms, received_at = self.resume
+        head = w["log_head_seq"]
+        if self.verifying is None:
+            if head < seq:
+                self._restarted()
+                return True
+            self.link.write({"log_req_seq": head})
+            self.verifying = head
+            return False
+        if w["log_win_seq"] != self.verifying or w["log_win_status"] == 0:
+            return False
+        expected = time_ms + (self.clock() - received_at) * 1000.0 - RESTART_SLACK_MS
+        if w["log_win_status"] == VALID and w["log_win_time_ms"] < expected:
+            self._restarted()
+        self.resume = self.verifying = None
+        return True
 
     def _gap(self, first: int, last: int, gaps: list[Gap]) -> None:
         """Report a gap; one that continues the previous gap (the ring moved on while we
@@ -77,6 +118,8 @@ class FlowLogReader:
         gaps: list[Gap] = []
         w = self.link.read(WINDOW)
         self.head = w["log_head_seq"]
+        if self.resume is not None and not self._verify(w):
+            return records, gaps
         seq = self.pending
         if seq is not None:
             if w["log_win_seq"] != seq or w["log_win_status"] == 0:
@@ -94,7 +137,7 @@ class FlowLogReader:
         return records, gaps
 
     def caught_up(self) -> bool:
-        return self.pending is None and self.last_seq >= self.head
+        return self.resume is None and self.pending is None and self.last_seq >= self.head
 
     def poll(self) -> tuple[list[FlowRecord], list[Gap]]:
         """Everything new since the last poll (blocking: the PLC scans meanwhile)."""

@@ -347,7 +347,12 @@ class SoftPLC:
             container, t, rest = self.ns["G"], None, parts
         else:
             raise KeyError(f"{ref}: no program instance or global named {head}")
-        getter = lambda c=container: c            # noqa: E731
+        # the root is looked up at each access: a restart rebuilds the instances, and a
+        # binding held by a server or a plant must follow them, not the old objects
+        if key in self.instances:
+            getter = lambda plc=self, k=key: plc.instances[k]    # noqa: E731
+        else:
+            getter = lambda ns=self.ns: ns["G"]                  # noqa: E731
         parent_get, last = getter, None
         cur_t = t
         for step in rest:

@@ -8,7 +8,7 @@ import pytest
 
 from gateway.logbook import Logbook
 from gateway.plc.exchange_map import load
-from gateway.plc.flowlog import FlowLogReader, Gap
+from gateway.plc.flowlog import FlowLogReader, FlowRecord, Gap
 from gateway.plc.link import ModbusLink, PlcLinkError, S7Link
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.program import sprayer_sources
@@ -146,4 +146,52 @@ def test_a_gap_that_grows_while_the_reader_catches_up_is_one_gap(tmp_path):
         plc.scan(1)
         records, _ = reader.step()
         assert [r.seq for r in records] == [18]
+        link.close()
+
+
+@pytest.mark.parametrize("away_s, restarts", [(10.0, False), (30.0, True)])
+def test_a_resumed_reader_tells_a_plc_restart_from_a_long_absence(tmp_path, away_s, restarts):
+    plc = SoftPLC.from_files(SOURCES)
+    wall = {"t": 0.0}                                 # the gateway's clock, in step with the PLC's
+    with ModbusPlcServer(plc, port=0) as server:
+        link = ModbusLink(port=server.port)
+        book = Logbook(tmp_path / "book.sqlite")
+        reader = FlowLogReader(link, clock=lambda: wall["t"])
+
+        def catch_up(r):
+            for _ in range(200):
+                recs, gaps = r.step()
+                book.add(recs, gaps, received_at=wall["t"])
+                plc.scan(1)
+                if r.caught_up():
+                    return
+        plc.advance(20.5)
+        wall["t"] = 20.5
+        catch_up(reader)
+        assert book.last_seq() == 20
+        # the gateway goes away; the PLC either keeps running or restarts at once
+        if restarts:
+            plc.cold_restart()
+        plc.advance(away_s)
+        wall["t"] += away_s
+        resumed = FlowLogReader(link, resume=book.resume_point(), on_restart=book.new_run, clock=lambda: wall["t"])
+        catch_up(resumed)
+        assert resumed.restarts == int(restarts)
+        if restarts:                                  # run 2 holds the new numbering from 1
+            assert book.plc_run == 2 and [r.seq for r in book.records()][:3] == [1, 2, 3]
+        else:
+            assert book.plc_run == 1 and [r.seq for r in book.records()] == list(range(1, 31))
+        link.close()
+
+
+def test_a_plc_with_fewer_records_than_the_logbook_restarted(tmp_path):
+    plc = SoftPLC.from_files(SOURCES)
+    with ModbusPlcServer(plc, port=0) as server:
+        link = ModbusLink(port=server.port)
+        book = Logbook(tmp_path / "book.sqlite")
+        book.add([FlowRecord(s, 1000 * s, 0.0, 0.0, 0.0, 0.0, 0, 1, 0) for s in range(1, 11)], [], received_at=0.0)
+        plc.advance(3.5)                              # a fresh PLC: records 1-3
+        reader = FlowLogReader(link, resume=book.resume_point(), on_restart=book.new_run, clock=lambda: 3.5)
+        reader.step()
+        assert reader.restarts == 1 and book.plc_run == 2
         link.close()

@@ -450,3 +450,15 @@ def test_task_interval_override_by_name():
     assert plc.get("instance0.sprayer.clock.dt_s") == pytest.approx(0.001, rel=1e-3)
     with pytest.raises(KeyError, match="no_such_task"):
         SoftPLC.from_files(sprayer_sources(), task_ms={"no_such_task": 1})
+
+
+def test_accessors_follow_the_instances_across_a_restart():
+    plc = SoftPLC.from_source("PROGRAM counter VAR n : DINT; END_VAR n := n + 1; END_PROGRAM")
+    get_n, set_n = plc.accessor("instance0.n")
+    plc.scan(5)
+    plc.cold_restart()
+    plc.scan(2)
+    assert get_n() == 2                       # not the old instance's 5
+    set_n(40)
+    plc.scan(1)
+    assert plc.get("instance0.n") == 41
