@@ -13,20 +13,23 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from sim_plc.plant.signals import ma_raw, volt_raw  # noqa: E402
 from sim_plc.program import load_sprayer  # noqa: E402
 
 
 def measure(mode: int, source: int, scans: int, repeats: int) -> tuple[float, float]:
     plc = load_sprayer()
     addr = {v.path.split(".", 1)[1]: v.address for v in plc.located()}
-    for name, value in (("di_main_switch", True), ("di_estop_ok", True), ("ai_pressure", 19115),
-                        ("ai_flow", 30000), ("ai_height_left", 30000), ("ai_height_right", 30000)):
+    for name, value in (("di_main_switch", True), ("di_estop_ok", True), ("ai_pressure", ma_raw(3.0, 10.0)),
+                        ("ai_flow", ma_raw(500.0, 1000.0)), ("ai_height_left", volt_raw(2.3, 5.0)),
+                        ("ai_height_right", volt_raw(2.3, 5.0))):
         plc.set(addr[name], value)
     for name, value in (("cmd_mode", mode), ("cmd_source", source), ("cmd_speed_mps", 1.67),
                         ("cfg_sensor_ahead_m", 1.0), ("cfg_lidar_ahead_m", 1.0), ("cmd_compensate", 1),
                         ("cfg_valve_open_s", 0.3), ("cfg_valve_close_s", 0.5)):
         plc.set(addr[name], value)
     set_opt = plc.accessor(addr["ai_optical_left"])[1]
+    near, far = volt_raw(1.0, 3.0), volt_raw(3.0, 3.0)
     set_hb = plc.accessor(addr["gw_heartbeat"])[1]
     set_mask = plc.accessor(addr["lidar_mask_right"])[1]
     set_rate = plc.accessor(addr["lidar_rate_right_2"])[1]
@@ -39,7 +42,7 @@ def measure(mode: int, source: int, scans: int, repeats: int) -> tuple[float, fl
                 set_hb(k & 0xFFFF)
                 set_mask(0x1F if (k // 90) % 2 else 0x06)
                 set_rate(40.0 + (k % 60))
-            set_opt(20000 if (k // 70) % 2 else 65535)   # a tree every 1.4 s
+            set_opt(near if (k // 70) % 2 else far)      # a tree every 1.4 s
             plc.scan(1)
         runs.append((time.perf_counter() - t) / scans)
     if plc.fault:

@@ -14,17 +14,25 @@ def _counts(frac: float) -> int:
     return math.floor(frac * RAW_MAX + 0.5)   # half up, as the contract's 54612.5 -> 54613
 
 
+def ma_counts(ma: float) -> int:
+    """The counts of a loop current (mA), clipped to the input's 0-24 mA range."""
+    return _counts(min(max(ma, 0.0), MA_FULL_SCALE) / MA_FULL_SCALE)
+
+
+def volt_counts(volts: float) -> int:
+    """The counts of a voltage, clipped to the input's 0-10 V range."""
+    return _counts(min(max(volts, 0.0), V_FULL_SCALE) / V_FULL_SCALE)
+
+
 def ma_raw(value: float, full_scale: float) -> int:
     """A 4-20 mA transmitter spanning 0..full_scale; saturates at 20.5 mA (NAMUR NE 43)."""
     frac = value / full_scale
-    ma = 4.0 + 16.0 * (0.0 if frac < 0.0 else 1.03125 if frac > 1.03125 else frac)
-    return _counts(ma / MA_FULL_SCALE)
+    return ma_counts(4.0 + 16.0 * (0.0 if frac < 0.0 else 1.03125 if frac > 1.03125 else frac))
 
 
 def volt_raw(value: float, full_scale: float) -> int:
     """A 0-10 V sensor spanning 0..full_scale, clipped to its range."""
-    frac = value / full_scale
-    return _counts(0.0 if frac < 0.0 else 1.0 if frac > 1.0 else frac)
+    return volt_counts(V_FULL_SCALE * value / full_scale)
 
 
 def raw_ma(raw: int) -> float:

@@ -9,6 +9,7 @@ from gateway.lidar.scan import UST10LX_ANGLE_INCREMENT, UST10LX_ANGLE_MIN, UST10
 from gateway.lidar_feed import LidarFeed
 from gateway.plc.link import ModbusLink
 from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.plant.signals import ma_raw, volt_counts
 from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
 
@@ -33,12 +34,13 @@ def rig():
     plc = SoftPLC.from_files(SOURCES)
     with ModbusPlcServer(plc, port=0) as server:
         link = ModbusLink(port=server.port)
-        # hardware: switch on, e-stop healthy, 3 bar (4-20 mA over 0-24 mA counts)
-        plc.set("%IX0.0", True)
-        plc.set("%IX0.1", True)
-        plc.set("%IW0", round((4 + 16 * 0.3) / 24 * 65535))
-        plc.set("%IW2", 65535)
-        plc.set("%IW3", 65535)
+        # hardware: switch on, e-stop healthy, 3 bar, the optical sensors see nothing (10 V)
+        at = {name: e.address for name, e in link.exchange.entries.items()}
+        plc.set(at["di_main_switch"], True)
+        plc.set(at["di_estop_ok"], True)
+        plc.set(at["ai_pressure"], ma_raw(3.0, 10.0))
+        plc.set(at["ai_optical_left"], volt_counts(10.0))
+        plc.set(at["ai_optical_right"], volt_counts(10.0))
         link.write({"cmd_mode": 2, "cmd_source": 0})
         plc.advance(1.0)                                # the pressure guard's settle time
         yield plc, link

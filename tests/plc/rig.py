@@ -4,23 +4,18 @@ setters for the analog inputs (the scaling the ST expects from OpenPLC's
 from __future__ import annotations
 
 import math
+from sim_plc.plant.signals import ma_counts, volt_counts
 from sim_plc.program import OPENPLC_MAIN as MAIN
 from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
 
 LIB = sprayer_sources()[:-1]
-FULL = 65535
 P = "instance0."
 SECTIONS = 5
 
 
-def ma_raw(ma: float) -> int:
-    """Counts of OpenPLC's 16-bit current input over 0-24 mA."""
-    return max(0, min(FULL, round(ma / 24.0 * FULL)))
-
-
-def volt_raw(v: float) -> int:
-    return max(0, min(FULL, round(v / 10.0 * FULL)))
+ma_raw = ma_counts        # the test sets loop currents, faults included
+volt_raw = volt_counts
 
 
 class Rig:
