@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from rig import LIB, ma_raw
+from rig import LIB, ma_raw, volt_raw
 from sim_plc.runtime import SoftPLC
 
 
@@ -144,3 +144,59 @@ def test_totalizer_integrates_and_ignores_invalid_steps(tmp_path):
     plc.set("p0.step", 0.01)
     plc.scan(10)
     assert math.isclose(plc.get("p0.tot"), 1.0, rel_tol=1e-6)
+
+
+def test_analog_volt_scales_and_flags_a_wire_break(tmp_path):
+    plc = harness(tmp_path, "a : FB_AnalogVolt; raw : UINT;",
+                  "a(raw := raw, span := 3.0, min_valid_v := 0.1);")
+    plc.set("p0.raw", volt_raw(5.0))
+    plc.scan(1)
+    assert math.isclose(plc.get("p0.a.value"), 1.5, abs_tol=1e-3) and not plc.get("p0.a.fault")
+    plc.set("p0.raw", 0)
+    plc.scan(1)
+    assert plc.get("p0.a.fault")
+
+
+def test_optical_presence_window_and_fault(tmp_path):
+    plc = harness(tmp_path, "o : FB_OpticalPresence; d : REAL; f : BOOL;", "o(distance_m := d, sensor_fault := f);")
+    for d, want in [(0.1, False), (1.0, True), (2.6, True), (2.8, False), (2.6, False), (2.4, True)]:
+        plc.set("p0.d", d)
+        plc.scan(1)
+        assert bool(plc.get("p0.o.present")) is want, d
+    plc.set("p0.f", True)
+    plc.scan(1)
+    assert not plc.get("p0.o.present")
+
+
+# ten scans a period: a duty between two tenths gets the next whole scan
+@pytest.mark.parametrize("duty, want", [(0.0, 0), (-1.0, 0), (0.3, 3), (0.55, 6), (1.0, 10), (2.0, 10)])
+def test_pwm_on_time_per_period(tmp_path, duty, want):
+    plc = harness(tmp_path, "c : FB_PwmClock; on : BOOL; duty : REAL;",
+                  "c(dt_s := 0.01, period_s := 0.1); on := FC_PwmOn(phase := c.phase, duty := duty, offset := 0.0);")
+    plc.set("p0.duty", duty)
+    plc.scan(10)
+    count = 0
+    for _ in range(100):                  # ten periods of ten scans
+        plc.scan(1)
+        count += bool(plc.get("p0.on"))
+    assert count == 10 * want
+
+
+def test_flow_log_ring_window_statuses(tmp_path):
+    plc = harness(tmp_path, "lg : FB_FlowLog; r : T_LogRecord; ms : UDINT; req : UDINT;",
+                  "ms := ms + 10; r.flow_lph := UDINT_TO_REAL(ms); lg(uptime_ms := ms, period_ms := 100, rec := r, req_seq := req);")
+    plc.scan(1000)                        # the first record one period after the first call (110 ms), the
+    assert plc.get("p0.lg.head_seq") == 99 and plc.get("p0.lg.oldest_seq") == 36   # 99th at 9910 ms; 64 held
+    seen = set()
+    for pick in (lambda h, o: 0, lambda h, o: o - 1, lambda h, o: o, lambda h, o: h, lambda h, o: h + 1):
+        req = pick(plc.get("p0.lg.head_seq"), plc.get("p0.lg.oldest_seq"))
+        plc.set("p0.req", req)
+        plc.scan(1)                       # the answer is for the ring as this scan left it
+        head, oldest = plc.get("p0.lg.head_seq"), plc.get("p0.lg.oldest_seq")
+        want = 0 if req == 0 else 3 if req > head else 2 if req < oldest else 1
+        assert plc.get("p0.lg.win_status") == want and plc.get("p0.lg.win.seq") == req, (req, head, oldest)
+        seen.add(want)
+    assert seen == {0, 1, 2, 3}
+    plc.set("p0.req", 80)
+    plc.scan(1)
+    assert plc.get("p0.lg.win.time_ms") == 8010 and plc.get("p0.lg.win.flow_lph") == 8010.0
