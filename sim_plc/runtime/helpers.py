@@ -22,9 +22,11 @@ def idiv(a: int, b: int) -> int:
 
 
 def imod(a: int, b: int) -> int:
-    """C remainder: the sign of the dividend (-7 MOD 2 = -1)."""
+    """C remainder: the sign of the dividend (-7 MOD 2 = -1). MOD by zero is 0, as
+    IEC 61131-3 defines it and MatIEC generates it ((b == 0) ? 0 : a % b): unlike
+    `/`, it cannot kill the OpenPLC runtime."""
     if b == 0:
-        raise StRuntimeError("MOD by zero")
+        return 0
     r = abs(a) % abs(b)
     return -r if a < 0 else r
 

@@ -462,3 +462,11 @@ def test_accessors_follow_the_instances_across_a_restart():
     set_n(40)
     plc.scan(1)
     assert plc.get("instance0.n") == 41
+
+
+def test_mod_by_zero_is_zero_as_matiec_generates_it_and_division_by_zero_faults():
+    plc = SoftPLC.from_source("PROGRAM m VAR a : INT := 7; z : INT; r : INT := 5; q : INT; END_VAR\n"
+                              "r := a MOD z;\nq := a / z;\nEND_PROGRAM", filename="m.st")
+    plc.scan(1)
+    assert plc.get("instance0.r") == 0
+    assert plc.fault is not None and plc.fault.line == 3
