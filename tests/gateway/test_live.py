@@ -16,17 +16,11 @@ from sim_plc.gnss_sim import TcpNmeaServer, TrackSamples, track_to_epochs
 from sim_plc.orchard.scip_server import ScipServer
 from sprayer.commands.hmi import SimulatedSprayer
 from test_lidar_feed import scan_with_canopy
+from waiting import wait_for
 
 SPEED = 1.5
 
 
-def wait_for(fn, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if fn():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 @pytest.fixture

@@ -14,6 +14,7 @@ from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
 from sim_plc.s7_server import S7PlcServer
+from waiting import wait_for
 
 SOURCES = sprayer_sources()
 
@@ -49,13 +50,6 @@ def modbus(plc):
         link.close()
 
 
-def wait_for(fn, timeout=2.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if fn():
-            return True
-        time.sleep(0.005)
-    return False
 
 
 def test_commands_reach_the_program_and_status_comes_back(plc, modbus):
@@ -91,14 +85,16 @@ def test_flow_log_survives_a_disconnection_that_overran_the_ring(plc, modbus, tm
         plc.advance(5.5)
     records, gaps = reader.poll()
     book.add(records, gaps)
-    assert [r.seq for r in records] == [1, 2, 3, 4, 5] and gaps == []
+    # the clock thread keeps scanning meanwhile: a sixth record may arrive while we read
+    first = [r.seq for r in records]
+    assert first[:5] == [1, 2, 3, 4, 5] and first == list(range(1, len(first) + 1)) and gaps == []
     assert all(b.time_ms - a.time_ms == 1000 for a, b in zip(records, records[1:]))
     # the gateway is away for 100 s: the 64-record ring overruns
     with plc.lock:
         plc.advance(100.0)
     records, gaps = reader.poll()
     book.add(records, gaps)
-    assert len(gaps) == 1 and gaps[0].first_missing == 6
+    assert len(gaps) == 1 and gaps[0].first_missing == first[-1] + 1
     assert records[0].seq == gaps[0].last_missing + 1 and len(records) >= 64
     assert [r.seq for r in records] == list(range(records[0].seq, records[-1].seq + 1))
     # a restarted reader carries on from the logbook without duplicates

@@ -12,6 +12,7 @@ from pymodbus.client import ModbusTcpClient
 
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.runtime import SoftPLC
+from waiting import wait_for
 
 PROGRAM = """
 PROGRAM Main
@@ -48,13 +49,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def wait_for(pred, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def f32_regs(x: float) -> list[int]:

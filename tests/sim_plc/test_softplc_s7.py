@@ -6,15 +6,9 @@ from snap7.client import Client
 
 from sim_plc.runtime import SoftPLC
 from sim_plc.s7_server import S7PlcServer
+from waiting import wait_for
 
 
-def wait_for(pred, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return False
 
 
 def test_s7_round_trip_db1002_db1004():
