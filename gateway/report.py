@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Sequence
 
-from gateway.savings import (DEFAULT_K_L_PER_M3, DEFAULT_ROW_SPACING_M, DEFAULT_ROW_WIDTH_M, SideSavings,
+from gateway.savings import (DEFAULT_K_L_PER_M3, DEFAULT_ROW_SPACING_M, DEFAULT_ROW_WIDTH_M,
                              side_savings)
 
 SIDES = ("right", "left")

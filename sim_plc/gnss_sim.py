@@ -100,22 +100,22 @@ def sentence(body: str) -> str:
     return f"${body}*{nmea_checksum(body):02X}\r\n"
 
 
-def _lat_field(lat: float, dec: int) -> str:
-    a = abs(lat)
+def _coord_field(value: float, dec: int, deg_digits: int, hemispheres: str) -> str:
+    """ddmm.mmmm (latitude) or dddmm.mmmm (longitude), then the hemisphere letter."""
+    a = abs(value)
     deg = int(a)
     minutes = round((a - deg) * 60.0, dec)
     if minutes >= 60.0:
         deg, minutes = deg + 1, 0.0
-    return f"{deg:02d}{minutes:0{3 + dec}.{dec}f},{'N' if lat >= 0 else 'S'}"
+    return f"{deg:0{deg_digits}d}{minutes:0{3 + dec}.{dec}f},{hemispheres[0] if value >= 0 else hemispheres[1]}"
+
+
+def _lat_field(lat: float, dec: int) -> str:
+    return _coord_field(lat, dec, 2, "NS")
 
 
 def _lon_field(lon: float, dec: int) -> str:
-    a = abs(lon)
-    deg = int(a)
-    minutes = round((a - deg) * 60.0, dec)
-    if minutes >= 60.0:
-        deg, minutes = deg + 1, 0.0
-    return f"{deg:03d}{minutes:0{3 + dec}.{dec}f},{'E' if lon >= 0 else 'W'}"
+    return _coord_field(lon, dec, 3, "EW")
 
 
 def _utc_fields(posix_s: float) -> tuple[str, str]:

@@ -340,20 +340,18 @@ class SoftPLC:
         if not isinstance(head, str):
             raise KeyError(f"bad variable path {ref!r}")
         key = head.upper()
-        if key in self.instances:
-            inst = next(i for i in self.model.instances if i.name.upper() == key)
-            container, t, rest = self.instances[key], FbT(inst.pou.name, inst.pou), parts[1:]
-        elif key in self.model.globals:
-            container, t, rest = self.ns["G"], None, parts
-        else:
-            raise KeyError(f"{ref}: no program instance or global named {head}")
         # the root is looked up at each access: a restart rebuilds the instances, and a
         # binding held by a server or a plant must follow them, not the old objects
         if key in self.instances:
+            inst = next(i for i in self.model.instances if i.name.upper() == key)
+            t, rest = FbT(inst.pou.name, inst.pou), parts[1:]
             getter = lambda plc=self, k=key: plc.instances[k]    # noqa: E731
-        else:
+        elif key in self.model.globals:
+            t, rest = None, parts
             getter = lambda ns=self.ns: ns["G"]                  # noqa: E731
-        parent_get, last = getter, None
+        else:
+            raise KeyError(f"{ref}: no program instance or global named {head}")
+        last = None
         cur_t = t
         for step in rest:
             prev_get = getter

@@ -7,3 +7,5 @@ from sim_plc.program import REPO as ROOT
 from sim_plc.program import sprayer_sources
 
 SOURCES = sprayer_sources()
+
+__all__ = ["ROOT", "SOURCES"]

@@ -2,7 +2,6 @@
 speaking SCIP 2.0, a GNSS receiver streaming NMEA over a socket, the sprayer
 program in the soft PLC scanning in real time behind Modbus TCP, and the
 gateway service with its live LiDAR feed as the one Modbus master."""
-import time
 
 import numpy as np
 import pytest

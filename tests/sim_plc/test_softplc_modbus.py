@@ -1,11 +1,9 @@
 """Modbus TCP against the soft PLC as a client sees OpenPLC: `sprayer plc run` in a subprocess, and a server thread."""
 import os
-import re
 import socket
 import struct
 import subprocess
 import sys
-import time
 
 import pytest
 from pymodbus.client import ModbusTcpClient

@@ -1,6 +1,5 @@
 """S7 round trip: a snap7 client reads and writes %MW (DB1002) and %MD (DB1004) of the soft PLC."""
 import struct
-import time
 
 from snap7.client import Client
 
