@@ -95,6 +95,10 @@ class LinkDown(RuntimeError):
     pass
 
 
+class BuildMismatch(LinkDown):
+    """The PLC runs another build of the program than the exchange map is for: nothing is written."""
+
+
 class Forbidden(PermissionError):
     """The actor's role may not do this."""
 
@@ -163,9 +167,29 @@ class Vocabulary:
         return cls(modes, codes_of(exchange, "cmd_source"), settings, sections, totals)
 
 
-def status_names(vocab: Vocabulary) -> list[str]:
+BUILD_VAR = "st_build_id"              # the build id the program publishes (sprayer/plcbuild/buildid.py)
+BUILD_ALARM = "GW_BUILD_MISMATCH"      # the gateway's own alarm: the PLC runs another build than the map's
+
+
+def fmt_build(value) -> str:
+    return "none" if value is None else f"16#{int(value):08X}"
+
+
+def build_check(exchange: ExchangeMap, plc_value) -> str | None:
+    """Why setpoints must not be written to a PLC publishing `plc_value`; None when they may."""
+    if exchange.build_id is None:
+        return None                    # a map without a build id (a program that declares none) checks nothing
+    if plc_value != exchange.build_id:
+        return (f"the PLC runs build {fmt_build(plc_value)} but the exchange map is for build "
+                f"{fmt_build(exchange.build_id)}: another version of the program, its registers may mean "
+                "other things; nothing is written until the PLC runs this map's build (sprayer plc deploy)")
+    return None
+
+
+def status_names(vocab: Vocabulary, exchange: ExchangeMap | None = None) -> list[str]:
     """Every variable one status scan reads."""
-    return ["st_heartbeat", "st_status", "st_alarms", "st_mode", "st_pressure_bar", "st_flow_lph",
+    build = [BUILD_VAR] if exchange is not None and exchange.build_id is not None else []
+    return [*build, "st_heartbeat", "st_status", "st_alarms", "st_mode", "st_pressure_bar", "st_flow_lph",
             "cmd_mode", "cmd_source", "cmd_compensate", "cmd_speed_mps",
             "do_main_valve", "do_lamp_left", "do_lamp_right", "do_alarm",
             *vocab.settings.values(), *vocab.totals.values(), *(n for s in SIDES for n in vocab.sections[s])]
@@ -277,7 +301,7 @@ class GatewayService:
                                  else self.logbook_path.with_name("accounts.sqlite"))
         self.exchange = exchange or load()
         self.vocab = Vocabulary.from_map(self.exchange)
-        self.names = status_names(self.vocab)
+        self.names = status_names(self.vocab, self.exchange)
         self.static_dir = Path(static_dir).resolve() if static_dir is not None else None
         if self.static_dir is not None and not (self.static_dir / "index.html").is_file():
             raise FileNotFoundError(f"{self.static_dir}: no index.html to serve")
@@ -288,6 +312,8 @@ class GatewayService:
         self._snapshot: dict | None = None
         self._link_state = {"link": "connecting", "link_error": None, "link_since": time.time()}
         self._heartbeat: tuple[int, float] | None = None   # last value, when it last changed (monotonic)
+        # why writes are refused: until a scan has read the PLC's build id, and while it differs
+        self._build_refusal: str | None = "the PLC's build id is not read yet"
         self._log = {"last_seq": 0, "records_stored": 0, "gaps": 0, "error": None}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -347,6 +373,7 @@ class GatewayService:
             if state != "up":
                 self._snapshot = None              # values from a lost link are not shown as current
                 self._heartbeat = None
+                self._build_refusal = "the PLC's build id is not read yet"
 
     def _drop_link(self, error: str) -> None:
         with self._link_lock:
@@ -403,8 +430,14 @@ class GatewayService:
 
     def _update(self, values: dict, n_records: int, n_gaps: int, last_seq: int, log_error: str | None) -> None:
         snap = decode_status(values, self.exchange, self.vocab)
+        refusal = build_check(self.exchange, values.get(BUILD_VAR))
+        snap["build"] = {"map": fmt_build(self.exchange.build_id), "plc": fmt_build(values.get(BUILD_VAR)),
+                         "ok": refusal is None, "refusal": refusal}
+        if refusal is not None:
+            snap["alarms"].append(BUILD_ALARM)
         now = time.monotonic()
         with self._state_lock:
+            self._build_refusal = refusal
             hb = values["st_heartbeat"]
             if self._heartbeat is None:
                 self._heartbeat = (hb, None)           # a first value proves nothing yet
@@ -477,6 +510,10 @@ class GatewayService:
         try:
             if self._link is None:
                 raise LinkDown(f"the PLC link is down: {self._link_state['link_error'] or 'connecting'}")
+            with self._state_lock:
+                refusal = self._build_refusal
+            if refusal is not None:
+                raise BuildMismatch(f"not written: {refusal}")
             self._link.write(values)
         finally:
             self._link_lock.release()

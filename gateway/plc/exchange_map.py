@@ -29,6 +29,7 @@ class ExchangeMap:
     entries: dict[str, Entry]
     status_bits: dict[str, int]
     alarm_bits: dict[str, int]
+    build_id: int | None = None        # what the program this map is for publishes in st_build_id
 
     def __getitem__(self, name: str) -> Entry:
         try:
@@ -45,7 +46,7 @@ class ExchangeMap:
 
 def parse(doc: dict) -> ExchangeMap:
     entries = {e["name"]: Entry(**e) for e in doc["entries"]}
-    return ExchangeMap(entries, dict(doc["status_bits"]), dict(doc["alarm_bits"]))
+    return ExchangeMap(entries, dict(doc["status_bits"]), dict(doc["alarm_bits"]), doc.get("build_id"))
 
 
 @lru_cache(maxsize=4)

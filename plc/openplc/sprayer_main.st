@@ -68,6 +68,7 @@ PROGRAM sprayer_main
     st_alarms AT %MW13 : WORD;            (* alarm bits (FB_Sprayer ALM_) *)
     st_mode AT %MW14 : INT;               (* active mode: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
     st_valves AT %MW15 : WORD;            (* valves: bits 0-4 left, 8-12 right, 15 main *)
+    st_build_id AT %MD34 : UDINT;         (* build id: hash of the ST, the exchange map's build_id *)
     st_pressure_bar AT %MD20 : REAL;      (* supply pressure, bar *)
     st_flow_lph AT %MD21 : REAL;          (* flow, l/h *)
     (* the flow-log window: %MD22-%MD33 in one block, so one request reads it whole *)
@@ -93,6 +94,7 @@ PROGRAM sprayer_main
   END_VAR
   VAR CONSTANT
     PROGRAM_VERSION : UINT := 16#0100;
+    BUILD_ID : UDINT := 16#3F455436;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
     ADC_AT_20MA : REAL := 54612.5;        (* 16-bit current input, 0-24 mA range: room to see NE43 faults above 21 mA *)
     ADC_AT_10V : REAL := 65535.0;         (* 16-bit voltage input, 0-10 V range *)
   END_VAR
@@ -152,6 +154,7 @@ PROGRAM sprayer_main
   do_lamp_right := sprayer.lamp_right;
   do_alarm := sprayer.alarm_lamp;
   st_version := PROGRAM_VERSION;
+  st_build_id := BUILD_ID;
   st_heartbeat := sprayer.heartbeat_out;
   st_status := sprayer.status;
   st_alarms := sprayer.alarms;

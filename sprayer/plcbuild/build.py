@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 from sim_plc.st import check, parse_files
-from sprayer.plcbuild import ROOT, SOURCES
+from sprayer.plcbuild import ROOT, SOURCES, buildid
 from sprayer.plcbuild.exchange_map import map_document, markdown_tables
 from sprayer.plcbuild.openplc import program_file
 from sprayer.plcbuild.scl import generate
@@ -63,6 +63,9 @@ def map_json(files) -> str:
 
 
 def build(out_dir: Path, paths=SOURCES) -> list[Path]:
+    """Check the sources, write the build id into them, then every target's files."""
+    load_sources(paths)                  # refuse a bad source before touching it
+    buildid.stamp(paths)
     files = load_sources(paths)
     out_dir = Path(out_dir)
     written = []

@@ -14,6 +14,7 @@ import re
 from dataclasses import asdict, dataclass
 
 from sim_plc.st import ast
+from sprayer.plcbuild import buildid
 
 ADDRESS_RE = re.compile(r"^%([IQM])([XWDL])(\d+)(?:\.(\d+))?$")
 WORDS = {"X": 0, "W": 1, "D": 2, "L": 4}          # Modbus registers per slot
@@ -174,11 +175,26 @@ def constants(files, pou_name: str, prefixes: tuple[str, ...]) -> dict[str, int]
     raise ValueError(f"no POU named {pou_name}")
 
 
+def current_build_id(files) -> int | None:
+    """The build id the program publishes; None when it declares no BUILD_ID.
+    Raises ValueError when the BUILD_ID literal is not the sources' hash (not stamped)."""
+    sources = buildid.text_of(files)
+    have = buildid.declared(sources)
+    if have is None:
+        return None
+    want = buildid.build_id(sources)
+    if have != want:
+        raise ValueError(f"BUILD_ID is {buildid.fmt(have)} but the sources hash to {buildid.fmt(want)}: "
+                         "run `sprayer plc build` (it writes the id)")
+    return want
+
+
 def map_document(files) -> dict:
-    """The map file the gateway reads: entries plus the status and alarm bits."""
+    """The map file the gateway reads: entries plus the status and alarm bits, and the build id."""
     return {
         "generated_by": "sprayer plc build (from plc/openplc/sprayer_main.st and plc/lib)",
         "program": program_pou(files).name,
+        "build_id": current_build_id(files),
         "entries": [asdict(e) for e in build_map(files)],
         "status_bits": constants(files, "FB_Sprayer", ("STS_",)),
         "alarm_bits": constants(files, "FB_Sprayer", ("ALM_",)),
