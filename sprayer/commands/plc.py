@@ -5,6 +5,8 @@
                                                    (no files: the sprayer program of plc/)
     sprayer plc build --out DIR [--openplc]        OpenPLC file, S7-1200 sources, exchange map;
                                                    OpenPLC's own build of it where OPENPLC_SOURCE is set
+    sprayer plc deploy --openplc URL [FILE.st ...]  build, upload to a running OpenPLC, compile, start,
+                                                   check over Modbus TCP that this build runs
 
 Each sub-subcommand is one `_register_<name>` function added to ACTIONS.
 """
@@ -158,12 +160,145 @@ def _register_build(sub) -> None:
     p.set_defaults(func=_cmd_build)
 
 
+PASSWORD_ENV = "OPENPLC_PASSWORD"
+
+
+def _password(args) -> str:
+    import os
+    from sprayer.plcdeploy import DeployError
+    if args.password_file:
+        try:
+            return open(args.password_file, encoding="utf-8").read().rstrip("\r\n")
+        except OSError as exc:
+            raise DeployError(f"--password-file {args.password_file}: {exc.strerror}") from exc
+    value = os.environ.get(PASSWORD_ENV)
+    if value is None:
+        raise DeployError(f"no password for {args.user!r}: give --password-file FILE or set {PASSWORD_ENV}")
+    return value
+
+
+def _deploy_program(paths):
+    """Check the ST, stamp its build id; (program file, line map, exchange map, program name).
+    The sprayer program's build also refreshes the gateway's exchange map."""
+    import dataclasses
+    from gateway.plc.exchange_map import Entry, ExchangeMap
+    from sprayer.plcbuild import SOURCES, buildid
+    from sprayer.plcbuild import build as plcbuild
+    from sprayer.plcbuild.exchange_map import build_map, current_build_id, program_pou
+    from sprayer.plcbuild.openplc import program_file_with_map
+    plcbuild.load_sources(paths)
+    buildid.stamp(paths)
+    files = plcbuild.load_sources(paths)
+    if list(paths) == list(SOURCES):
+        plcbuild.write_gateway_map(paths)
+    text, where = program_file_with_map(files)
+    entries = {e.name: Entry(**dataclasses.asdict(e)) for e in build_map(files)}
+    return text, where, ExchangeMap(entries, {}, {}, current_build_id(files)), program_pou(files).name
+
+
+def _cmd_deploy(args) -> int:
+    from sim_plc.st import StError
+    from sprayer import plcdeploy as dep
+    from sprayer.plcbuild import SOURCES
+    try:
+        password = _password(args)
+        dep.refuse_default_login(args.user, password, args.allow_default_login)
+        web = dep.OpenPlcWeb(args.openplc, timeout=args.http_timeout)
+        try:
+            text, where, exchange, name = _deploy_program(args.files or SOURCES)
+        except StError as exc:
+            raise dep.DeployError(f"{len(exc.errors)} error(s) in the ST: nothing deployed",
+                                  [str(exc)]) from exc
+        for needed in ("st_heartbeat", "st_version"):
+            if needed not in exchange.entries:
+                raise dep.DeployError(f"the program publishes no {needed}: a deploy could not check that it runs")
+        bid = exchange.build_id
+        web.login(args.user, password)
+        t0 = time.monotonic()
+        prog_file = web.upload(name, f"build {'none' if bid is None else f'16#{bid:08X}'}", text)
+        print(f"deploy: uploaded {name} as {prog_file}, compiling on {web.url}", flush=True)
+        ok, log = web.compile(prog_file, args.compile_timeout,
+                              on_line=(lambda line: print(f"  | {line}", flush=True)) if args.verbose else None)
+        if not ok:
+            raise dep.DeployError(f"the program does not compile on the OpenPLC at {web.url}: the PLC was not "
+                                  "started (it still holds the program it had)", _compile_errors(log, text, where))
+        web.start()
+        link = _modbus(web.host, args.modbus_port, exchange, args.modbus_timeout)
+        try:
+            first, second = dep.check_running(link.read, bid, args.modbus_timeout)
+        except Exception as exc:
+            if isinstance(exc, dep.DeployError):
+                raise
+            raise dep.DeployError(f"the PLC at {web.host}:{args.modbus_port} stopped answering on Modbus TCP: {exc}") from exc
+        finally:
+            link.close()
+        done = dep.Deployed(name, bid, first["st_version"], (first["st_heartbeat"], second["st_heartbeat"]),
+                            time.monotonic() - t0, log)
+    except dep.DeployError as exc:
+        for line in exc.details:
+            print(line, file=sys.stderr)
+        print(f"deploy: error: {exc}", file=sys.stderr)
+        return 1
+    print(done.describe())
+    return 0
+
+
+def _compile_errors(log: str, text: str, where) -> list[str]:
+    """The compiler's lines of a failed OpenPLC compile, in the project's files where it can say:
+    iec2c's directly; g++'s by OpenPLC's own build run here (cbuild), when its source is given."""
+    from sim_plc.matiec import cbuild, toolchain
+    from sprayer import plcdeploy as dep
+    lines = dep.compiler_lines(log, where)
+    if "Error compiling C files" in log and toolchain.unavailable_reason() is None:
+        try:
+            cbuild.openplc_build(toolchain.ensure(), text, line_map=where)
+        except cbuild.OpenPlcBuildError as exc:
+            return [str(d) for d in exc.diagnostics]
+        except toolchain.ToolchainError:
+            pass
+    return lines or [line for line in log.splitlines()[-12:] if line.strip()]
+
+
+def _modbus(host: str, port: int, exchange, timeout: float):
+    """A Modbus link to the started PLC (it opens its port a moment after start_plc)."""
+    from gateway.plc.link import ModbusLink, PlcLinkError
+    from sprayer.plcdeploy import DeployError
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return ModbusLink(host, port, exchange=exchange)
+        except PlcLinkError as exc:
+            if time.monotonic() > deadline:
+                raise DeployError(f"the PLC does not answer on Modbus TCP at {host}:{port} {timeout:.0f} s after "
+                                  f"start (is Modbus enabled on that port in OpenPLC's Settings?)") from exc
+            time.sleep(0.3)
+
+
+def _register_deploy(sub) -> None:
+    # no abbreviations: `--password` must not pass for --password-file (a password on the command line)
+    p = sub.add_parser("deploy", help="build the program, load it onto a running OpenPLC, start it and check it runs",
+                       allow_abbrev=False)
+    p.add_argument("files", nargs="*", metavar="FILE.st", help="the program's ST files (default: the sprayer program)")
+    p.add_argument("--openplc", required=True, metavar="URL", help="OpenPLC's web server, e.g. http://plc:8080")
+    p.add_argument("--user", default="openplc", help="OpenPLC login (default: %(default)s)")
+    p.add_argument("--password-file", metavar="FILE", help=f"file holding the password (else ${PASSWORD_ENV})")
+    p.add_argument("--allow-default-login", action="store_true",
+                   help="accept the factory login openplc/openplc (a bench PLC only)")
+    p.add_argument("--modbus-port", type=int, default=502, help="the PLC's Modbus TCP port (OpenPLC Settings; default 502)")
+    p.add_argument("--compile-timeout", type=float, default=120.0, help="seconds the compile may take")
+    p.add_argument("--modbus-timeout", type=float, default=15.0,
+                   help="seconds the started PLC has to answer on Modbus and advance its heartbeat")
+    p.add_argument("--http-timeout", type=float, default=10.0, help="seconds per request to the web server")
+    p.add_argument("-v", "--verbose", action="store_true", help="print OpenPLC's compile log as it comes")
+    p.set_defaults(func=_cmd_deploy)
+
+
 def _register_example(sub) -> None:
     from sprayer import plc_example
     plc_example.register(sub)
 
 
-ACTIONS = [_register_check, _register_run, _register_build, _register_example]
+ACTIONS = [_register_check, _register_run, _register_build, _register_deploy, _register_example]
 
 
 def register(subparsers) -> None:
