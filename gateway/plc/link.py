@@ -144,8 +144,12 @@ class ModbusLink:
 
 
 class S7Link:
-    """The PLC over S7 (python-snap7): the exchange DBs DB1002 (%MW),
-    DB1004 (%MD) and, on the S7-1200, DB1008 (%ML)."""
+    """The PLC over S7 (python-snap7): the exchange DBs DB1002 (%MW) and DB1004 (%MD),
+    and the digital inputs and outputs (%IX, %QX) from the process image (areas PE, PA).
+
+    OpenPLC's S7 server declares DB1008 for %ML but serves no DB beyond 2, 102, 1002
+    and 1004 (utils/snap7_src/wrapper/oplc_snap7.cpp), so a 64-bit %ML variable `x` is
+    read from its REAL copy `st_x` in %MD, where the program publishes one."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 102, rack: int = 0, slot: int = 1,
                  exchange: ExchangeMap | None = None):
@@ -161,15 +165,38 @@ class S7Link:
     @staticmethod
     def _where(e: Entry) -> tuple[int, int, int]:
         if not e.address.startswith("%M"):
-            raise PlcLinkError(f"{e.name} ({e.address}) is not in an exchange DB; S7 reaches only %MW/%MD/%ML")
+            raise PlcLinkError(f"{e.name} ({e.address}) is not in an exchange DB; S7 reaches only %IX/%QX and %MW/%MD/%ML")
         size = {"W": 2, "D": 4, "L": 8}[e.address[2]]
         db = {"W": 1002, "D": 1004, "L": 1008}[e.address[2]]
         return db, size * int(e.address[3:]), size
 
+    def _readable(self, e: Entry) -> Entry:
+        """The entry an S7 read of `e` reads: its %MD copy for an %ML variable that has one."""
+        if e.address.startswith("%ML") and f"st_{e.name}" in self.exchange.entries:
+            return self.exchange[f"st_{e.name}"]
+        return e
+
+    def _bit(self, e: Entry, cache: dict) -> bool:
+        """A %IX / %QX variable from the process image (areas PE / PA), byte by byte."""
+        from snap7.type import Area
+        area = Area.PE if e.address[1] == "I" else Area.PA
+        byte, bit = (int(x) for x in e.address[3:].split("."))
+        if (area, byte) not in cache:
+            try:
+                cache[(area, byte)] = bytes(self.client.read_area(area, 0, byte, 1))[0]
+            except Exception as exc:
+                raise PlcLinkError(f"PLC at {self.where} refused reading {e.name} "
+                                   f"(%{e.address[1]}{byte}.{bit}): {exc}") from exc
+        return bool(cache[(area, byte)] >> bit & 1)
+
     def read(self, names: Iterable[str]) -> dict[str, object]:
         out = {}
+        image: dict = {}
         for name in names:
-            e = self.exchange[name]
+            e = self._readable(self.exchange[name])
+            if e.address[2] == "X":
+                out[name] = self._bit(e, image)
+                continue
             db, offset, size = self._where(e)
             try:
                 data = bytes(self.client.db_read(db, offset, size))

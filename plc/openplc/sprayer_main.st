@@ -69,6 +69,12 @@ PROGRAM sprayer_main
     st_mode AT %MW14 : INT;               (* active mode: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
     st_valves AT %MW15 : WORD;            (* valves: bits 0-4 left, 8-12 right, 15 main *)
     st_build_id AT %MD34 : UDINT;         (* build id: hash of the ST, the exchange map's build_id *)
+    (* the totals again as REAL: OpenPLC's S7 server declares DB1008 (%ML) but serves only
+       DB1002 and DB1004, so an S7 client reads these; Modbus and the S7-1200 serve %ML too *)
+    st_tot_conv_left_l AT %MD35 : REAL;   (* litres, conventional mode, left (REAL copy of tot_conv_left_l) *)
+    st_tot_conv_right_l AT %MD36 : REAL;  (* litres, conventional mode, right (REAL copy of tot_conv_right_l) *)
+    st_tot_sensor_left_l AT %MD37 : REAL; (* litres, sensor mode, left (REAL copy of tot_sensor_left_l) *)
+    st_tot_sensor_right_l AT %MD38 : REAL; (* litres, sensor mode, right (REAL copy of tot_sensor_right_l) *)
     st_pressure_bar AT %MD20 : REAL;      (* supply pressure, bar *)
     st_flow_lph AT %MD21 : REAL;          (* flow, l/h *)
     (* the flow-log window: %MD22-%MD33 in one block, so one request reads it whole *)
@@ -94,7 +100,7 @@ PROGRAM sprayer_main
   END_VAR
   VAR CONSTANT
     PROGRAM_VERSION : UINT := 16#0100;
-    BUILD_ID : UDINT := 16#3F455436;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
+    BUILD_ID : UDINT := 16#232236C5;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
     ADC_AT_20MA : REAL := 54612.5;        (* 16-bit current input, 0-24 mA range: room to see NE43 faults above 21 mA *)
     ADC_AT_10V : REAL := 65535.0;         (* 16-bit voltage input, 0-10 V range *)
   END_VAR
@@ -139,6 +145,10 @@ PROGRAM sprayer_main
   tot_conv_right_l := totals.conv_right_l;
   tot_sensor_left_l := totals.sensor_left_l;
   tot_sensor_right_l := totals.sensor_right_l;
+  st_tot_conv_left_l := LREAL_TO_REAL(tot_conv_left_l);
+  st_tot_conv_right_l := LREAL_TO_REAL(tot_conv_right_l);
+  st_tot_sensor_left_l := LREAL_TO_REAL(tot_sensor_left_l);
+  st_tot_sensor_right_l := LREAL_TO_REAL(tot_sensor_right_l);
   do_sec_left_1 := (sprayer.valves_left AND 16#0001) <> 0;
   do_sec_left_2 := (sprayer.valves_left AND 16#0002) <> 0;
   do_sec_left_3 := (sprayer.valves_left AND 16#0004) <> 0;

@@ -113,8 +113,10 @@ def test_s7_link_reaches_the_same_exchange_map(plc):
         link.write({"cmd_mode": 2, "cfg_sensor_ahead_m": 1.25})
         assert wait_for(lambda: link.read(["st_mode"])["st_mode"] == 2)
         assert link.read(["cfg_sensor_ahead_m"])["cfg_sensor_ahead_m"] == 1.25
-        with pytest.raises(PlcLinkError, match="do_main_valve .* S7 reaches only"):
-            link.read(["do_main_valve"])
+        with pytest.raises(PlcLinkError, match="ai_pressure .* S7 reaches only"):
+            link.read(["ai_pressure"])
+        with pytest.raises(PlcLinkError, match=r"refused reading do_main_valve \(%Q2.0\)"):
+            link.read(["do_main_valve"])             # the soft PLC's S7 server has no process image
         link.close()
 
 
