@@ -28,14 +28,3 @@ def openplc_runtime_build():
     _skip_or_fail(runtime.unavailable_reason())
     return runtime.ensure()
 
-
-@pytest.fixture
-def openplc_runtime(openplc_runtime_build):
-    """A running OpenPLC web server (factory state, free Modbus port), stopped after the test,
-    also on failure. Its ports are fixed: the controller holds a machine-wide lock meanwhile."""
-    from sim_plc.matiec import runtime
-    rt = runtime.OpenPlcRuntime(openplc_runtime_build).start()
-    try:
-        yield rt
-    finally:
-        rt.stop()

@@ -41,13 +41,12 @@ FIXED_PORTS = {"web": WEB_PORT, "REST API": REST_PORT, "control": CONTROL_PORT, 
 WEB_PACKAGES = ["flask==2.3.3", "werkzeug==2.3.7", "flask-login==0.6.2", "pyserial", "pymodbus==2.5.3",
                 "Flask-WTF==1.2.2", "flask_jwt_extended", "flask_sqlalchemy", "python-dotenv"]
 DNP3_FLAGS = " -lasiodnp3 -lasiopal -lopendnp3 -lopenpal"
-_LAYOUT = "1"
 _TOOLS = ("g++", "make", "autoreconf", "libtoolize", "pkg-config", "openssl")
 # the state a deploy changes, kept pristine beside the tree and put back at every start
 _STATE = ("openplc.db", "active_program", "st_files")
 
 
-class RuntimeError_(RuntimeError):
+class OpenPlcRuntimeError(RuntimeError):
     """The runtime could not be built or started."""
 
 
@@ -97,7 +96,7 @@ def _run(cmd, cwd, log, env=None, step=""):
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, errors="replace", env=env)
     if r.returncode != 0:
         tail = "\n".join((r.stdout + r.stderr).splitlines()[-20:])
-        raise RuntimeError_(f"building the OpenPLC runtime failed at `{' '.join(map(str, cmd))}` in {cwd} "
+        raise OpenPlcRuntimeError(f"building the OpenPLC runtime failed at `{' '.join(map(str, cmd))}` in {cwd} "
                             f"(exit {r.returncode}):\n{tail}")
     return r
 
@@ -105,7 +104,7 @@ def _run(cmd, cwd, log, env=None, step=""):
 def _build(src: Path, tc: toolchain.Toolchain, root: Path, log) -> None:
     missing = [t for t in _TOOLS if shutil.which(t) is None]
     if missing:
-        raise RuntimeError_(f"cannot build the OpenPLC runtime: {', '.join(missing)} not installed")
+        raise OpenPlcRuntimeError(f"cannot build the OpenPLC runtime: {', '.join(missing)} not installed")
     t0 = time.monotonic()
     print(f"openplc runtime: building from {src} into {root} (about a minute, once per source)", file=log, flush=True)
     # built in place (paths into the prefix and the venv are absolute); `done` marks it whole
@@ -202,7 +201,7 @@ class OpenPlcRuntime:
                 if time.monotonic() > deadline:
                     self._lock.close()
                     self._lock = None
-                    raise RuntimeError_("another OpenPLC runtime holds the machine-wide lock "
+                    raise OpenPlcRuntimeError("another OpenPLC runtime holds the machine-wide lock "
                                         f"({toolchain.cache_dir() / '.openplc-runtime.lock'})")
                 time.sleep(0.5)
 
@@ -233,7 +232,7 @@ class OpenPlcRuntime:
         try:
             busy = [f"{what} {port}" for what, port in FIXED_PORTS.items() if _port_in_use(port)]
             if busy:
-                raise RuntimeError_(f"cannot start OpenPLC: port(s) fixed in its source are in use: {', '.join(busy)}")
+                raise OpenPlcRuntimeError(f"cannot start OpenPLC: port(s) fixed in its source are in use: {', '.join(busy)}")
             self._reset_state()
             if login:
                 self.set_login(*login)
@@ -245,7 +244,7 @@ class OpenPlcRuntime:
             deadline = time.monotonic() + timeout
             while True:
                 if self.proc.poll() is not None:
-                    raise RuntimeError_(f"OpenPLC's web server exited ({self.proc.returncode}): {self.log_tail()}")
+                    raise OpenPlcRuntimeError(f"OpenPLC's web server exited ({self.proc.returncode}): {self.log_tail()}")
                 try:
                     with urllib.request.urlopen(self.url + "/login", timeout=2) as r:
                         if r.status == 200:
@@ -253,7 +252,7 @@ class OpenPlcRuntime:
                 except OSError:
                     pass
                 if time.monotonic() > deadline:
-                    raise RuntimeError_(f"OpenPLC's web server did not answer on {self.url} in {timeout:.0f} s: "
+                    raise OpenPlcRuntimeError(f"OpenPLC's web server did not answer on {self.url} in {timeout:.0f} s: "
                                         f"{self.log_tail()}")
                 time.sleep(0.3)
         except BaseException:

@@ -47,6 +47,23 @@ and build again.
 | %MDn | 2048 + 2n (high word first) | DB1004, byte offset 4n (DBD, big-endian) |
 | %MLn | 4096 + 4n | DB1008, byte offset 8n (8 bytes) |
 
+## What the gateway's S7 link reads
+
+The gateway (`gateway/plc/link.py`, S7Link, python-snap7, rack 0 slot 1,
+port 102) reads and writes exactly these, so a CPU built from these sources
+needs no editing:
+
+| what | where | encoding |
+| --- | --- | --- |
+| %MW variables (commands, status words, heartbeats) | DB1002, DBW 2n | 16 bit, big-endian (INT signed, UINT/WORD unsigned) |
+| %MD variables (setpoints, settings, flow-log window, `st_build_id`) | DB1004, DBD 4n | 32 bit, big-endian (REAL IEEE 754, UDINT/DINT) |
+| totals `tot_*_l` (%ML, LREAL) | their REAL copies `st_tot_*_l` in DB1004 | REAL; OpenPLC's S7 server serves no DB1008, so the link reads the copies on both targets |
+| digital outputs and inputs (%QX, %IX) | process image Q / I, byte.bit | bit |
+
+With every status scan the gateway reads `st_build_id` and writes nothing while it
+differs from the build id of its exchange map: import the sources of the
+same `sprayer plc build` as the gateway's `exchange_map.json`.
+
 {tables}
 """
 

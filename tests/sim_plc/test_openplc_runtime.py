@@ -28,7 +28,7 @@ def test_runtime_serves_its_web_ui_and_stops_every_process(openplc_runtime_build
     try:
         with urllib.request.urlopen(rt.url + "/login", timeout=5) as r:
             assert r.status == 200 and b"csrf_token" in r.read()
-        with pytest.raises(runtime.RuntimeError_, match="lock"):
+        with pytest.raises(runtime.OpenPlcRuntimeError, match="lock"):
             runtime.OpenPlcRuntime(openplc_runtime_build, lock_timeout=0.5).start()   # one per machine
     finally:
         rt.stop()
@@ -44,7 +44,7 @@ def test_a_busy_fixed_port_is_named_and_nothing_is_left_running(openplc_runtime_
         s.bind(("0.0.0.0", runtime.CONTROL_PORT))
         s.listen()
         rt = runtime.OpenPlcRuntime(openplc_runtime_build)
-        with pytest.raises(runtime.RuntimeError_, match=f"control {runtime.CONTROL_PORT}"):
+        with pytest.raises(runtime.OpenPlcRuntimeError, match=f"control {runtime.CONTROL_PORT}"):
             rt.start()
         assert rt.proc is None
     rt2 = runtime.OpenPlcRuntime(openplc_runtime_build, lock_timeout=1).start()   # the lock was given back
