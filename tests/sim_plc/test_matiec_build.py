@@ -7,6 +7,7 @@ import subprocess
 
 import pytest
 
+from gateway.plc.exchange_map import load
 from sim_plc.matiec import cbuild, toolchain
 from sim_plc.st import StError, check, parse_text
 from sim_plc.st.matiec_names import LIBRARY_VARIABLE_NAMES
@@ -30,7 +31,7 @@ def test_sprayer_program_passes_openplcs_whole_build(openplc, tmp_path, capsys):
     text = (tmp_path / "openplc" / "sprayer.st").read_text()
     prog = cbuild.openplc_build(openplc, text, tmp_path / "c", "sprayer.st")
     assert (prog.dir / "Res0.o").stat().st_size > 0 and (prog.dir / "Config0.o").stat().st_size > 0
-    assert len(prog.located) == 69
+    assert len(prog.located) == len(load().entries)       # every variable of the exchange map, no other
 
 
 ARRAY_OF_ARRAY = """TYPE
