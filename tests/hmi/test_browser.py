@@ -290,3 +290,23 @@ def test_first_run_setup_link_makes_the_admin(browser, tmp_path):
         wait_until(lambda: _text(browser, "#user") == "boss (admin)", what="the new admin logged in")
         assert "#setup" not in browser.current_url
         assert [a["name"] for a in svc.accounts.list()] == ["boss"]
+
+
+def test_a_plc_running_another_build_is_an_alarm_and_nothing_is_written(browser, sim, tmp_path):
+    import dataclasses
+
+    from gateway.plc.exchange_map import load
+    from gateway.service import BUILD_ALARM
+    other = dataclasses.replace(load(), build_id=(load().build_id + 1) % (1 << 32))
+    with GatewayService(lambda: ModbusLink("127.0.0.1", sim.port, exchange=other), tmp_path / "logbook.sqlite",
+                        exchange=other, static_dir=hmi.STATIC_DIR) as svc:
+        make_accounts(svc)
+        _login(browser, svc.url, "otto")
+        wait_until(lambda: browser.find_elements("css selector", f'#alarms li[data-name="{BUILD_ALARM}"]'),
+                   what="the build alarm on the page")
+        mode = sim.get("st_mode")
+        other_mode = "sensor" if mode == 1 else "conventional"
+        browser.find_element("css selector", f'.mode[data-mode="{other_mode}"]').click()
+        wait_until(lambda: "build" in _text(browser, "#message"), what="the refusal on the page")
+        assert "nothing is written" in _text(browser, "#message")
+        assert sim.get("st_mode") == mode
