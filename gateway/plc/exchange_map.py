@@ -31,6 +31,7 @@ class ExchangeMap:
     alarm_bits: dict[str, int]
     mode_codes: dict[str, int]            # 'MODE_OFF' -> 0, 'MODE_CONVENTIONAL' -> 1 ...
     source_codes: dict[str, int]          # 'SOURCE_AUTO' -> 0, 'SOURCE_OPTICAL' -> 1
+    build_id: int | None = None           # what the program this map is for publishes in st_build_id
 
     def __getitem__(self, name: str) -> Entry:
         try:
@@ -59,7 +60,7 @@ def _words(codes: dict[str, int], prefix: str) -> dict[str, int]:
 def parse(doc: dict) -> ExchangeMap:
     entries = {e["name"]: Entry(**e) for e in doc["entries"]}
     return ExchangeMap(entries, dict(doc["status_bits"]), dict(doc["alarm_bits"]), dict(doc["mode_codes"]),
-                       dict(doc["source_codes"]))
+                       dict(doc["source_codes"]), doc.get("build_id"))
 
 
 @lru_cache(maxsize=4)
