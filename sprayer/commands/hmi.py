@@ -52,7 +52,7 @@ def add_access_options(p, default_dir: str) -> None:
 
 def access_kwargs(args) -> tuple[dict, list[str]]:
     """GatewayService keyword arguments from the access options, and lines to print; raises ValueError."""
-    from gateway.service import is_loopback
+    from gateway.http_api import is_loopback
     from gateway.tls import fingerprint, self_signed, server_context
     kwargs: dict = {"host": args.bind, "port": args.port, "expose": args.expose, "names": args.name}
     notes: list[str] = []

@@ -296,7 +296,7 @@ def test_a_plc_running_another_build_is_an_alarm_and_nothing_is_written(browser,
     import dataclasses
 
     from gateway.plc.exchange_map import load
-    from gateway.service import BUILD_ALARM
+    from gateway.commands import BUILD_ALARM
     other = dataclasses.replace(load(), build_id=(load().build_id + 1) % (1 << 32))
     with GatewayService(lambda: ModbusLink("127.0.0.1", sim.port, exchange=other), tmp_path / "logbook.sqlite",
                         exchange=other, static_dir=hmi.STATIC_DIR) as svc:

@@ -10,7 +10,8 @@ import pytest
 
 from gateway.plc.exchange_map import load
 from gateway.plc.link import ModbusLink
-from gateway.service import BUILD_ALARM, GatewayService
+from gateway.commands import BUILD_ALARM
+from gateway.service import GatewayService
 from hmi_helpers import logged_in, make_accounts, post, status, wait_until
 from sprayer.commands.hmi import wait_link_up
 

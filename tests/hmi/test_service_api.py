@@ -10,7 +10,8 @@ import pytest
 
 from gateway.plc.exchange_map import load
 from gateway.plc.link import ModbusLink
-from gateway.service import GatewayService, Vocabulary
+from gateway.commands import Vocabulary
+from gateway.service import GatewayService
 from sim_plc.simulated_sprayer import FieldScript, SimulatedSprayer
 
 from hmi_helpers import Client, http, logged_in, make_accounts, post, status, wait_until

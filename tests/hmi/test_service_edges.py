@@ -11,7 +11,7 @@ import time
 import pytest
 from pymodbus.client import ModbusTcpClient
 
-from gateway.service import MAX_CONNECTIONS, REQUEST_DEADLINE_S, SOCKET_TIMEOUT_S
+from gateway.http_api import MAX_CONNECTIONS, REQUEST_DEADLINE_S, SOCKET_TIMEOUT_S
 from hmi_helpers import status
 
 
