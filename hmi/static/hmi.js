@@ -25,6 +25,7 @@ const ALARM_TEXT = {
   ALM_LEAD_LIMITED: "Delay compensation limited",
   ALM_SPEED_INVALID: "Speed reading invalid",
   GW_NOT_FINITE: "PLC holds a value that is not a number",
+  GW_BUILD_MISMATCH: "PLC runs another program version: nothing is written (deploy this build)",
 };
 
 const $ = (sel) => document.querySelector(sel);

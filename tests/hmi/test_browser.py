@@ -304,6 +304,8 @@ def test_a_plc_running_another_build_is_an_alarm_and_nothing_is_written(browser,
         _login(browser, svc.url, "otto")
         wait_until(lambda: browser.find_elements("css selector", f'#alarms li[data-name="{BUILD_ALARM}"]'),
                    what="the build alarm on the page")
+        shown = browser.find_element("css selector", f'#alarms li[data-name="{BUILD_ALARM}"]').text
+        assert "another program version" in shown, shown       # words for the operator, not the code
         mode = sim.get("st_mode")
         other_mode = "sensor" if mode == 1 else "conventional"
         browser.find_element("css selector", f'.mode[data-mode="{other_mode}"]').click()
