@@ -142,6 +142,19 @@ class OpenPlcWeb:
     def start(self) -> None:
         self._get("/start_plc")
 
+    def stop(self) -> None:
+        self._get("/stop_plc")
+
+    def set_hardware_layer(self, layer: str, psm_code: str) -> None:
+        """OpenPLC's Hardware page: the layer the next compile builds in, and the psm script.
+        (The page then asks the browser to recompile the active program; the deploy that
+        follows compiles its own.)"""
+        self._get("/hardware")
+        r = self._post("/hardware", data={"hardware_layer": layer, "custom_layer_code": psm_code,
+                                          "csrf_token": self.csrf})
+        if "compile-program" not in r.text:
+            raise DeployError(f"OpenPLC at {self.url} did not take the hardware layer {layer!r}: {_page_text(r.text)}")
+
     def dashboard(self) -> dict[str, str]:
         text = self._get("/dashboard").text
         out = {}

@@ -216,6 +216,16 @@ class OpenPlcRuntime:
             (shutil.copytree if (pristine / name).is_dir() else shutil.copy2)(pristine / name, target)
         for stale in ("persistent.file", "mbconfig.cfg"):
             (web / stale).unlink(missing_ok=True)
+        # the hardware layer a hardware-in-the-loop run switched to psm goes back to blank_linux
+        core, scripts = web / "core", web / "scripts"
+        shutil.copy2(core / "hardware_layers" / "blank.cpp", core / "hardware_layer.cpp")
+        (scripts / "openplc_platform").write_text("linux\n")
+        (scripts / "openplc_driver").write_text("blank_linux\n")
+        shutil.copy2(core / "psm" / "main.original", core / "psm" / "main.py")
+        # the psm layer starts its script with ../.venv/bin/python3, where OpenPLC's installer puts the venv
+        venv = web.parent / ".venv"
+        if not venv.exists():
+            venv.symlink_to(self.build.python.parent.parent, target_is_directory=True)
         with sqlite3.connect(web / "openplc.db") as db:
             for key, value in (("Modbus_port", str(self.modbus_port)), ("Enip_port", "disabled"),
                                ("Dnp3_port", "disabled"), ("snap7", "true"), ("Start_run_mode", "false"),

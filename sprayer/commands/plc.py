@@ -7,11 +7,14 @@
                                                    OpenPLC's own build of it where OPENPLC_SOURCE is set
     sprayer plc deploy --openplc URL [FILE.st ...]  build, upload to a running OpenPLC, compile, start,
                                                    check over Modbus TCP that this build runs
+    sprayer plc hil --openplc URL                  the same with the plant model behind OpenPLC's psm layer:
+                                                   lab passes in real time, lags beside the soft PLC's
 
 Each sub-subcommand is one `_register_<name>` function added to ACTIONS.
 """
 from __future__ import annotations
 
+import json
 import sys
 import threading
 import time
@@ -273,10 +276,7 @@ def _modbus(host: str, port: int, exchange, timeout: float):
             time.sleep(0.3)
 
 
-def _register_deploy(sub) -> None:
-    # no abbreviations: `--password` must not pass for --password-file (a password on the command line)
-    p = sub.add_parser("deploy", help="build the program, load it onto a running OpenPLC, start it and check it runs",
-                       allow_abbrev=False)
+def _deploy_arguments(p) -> None:
     p.add_argument("files", nargs="*", metavar="FILE.st", help="the program's ST files (default: the sprayer program)")
     p.add_argument("--openplc", required=True, metavar="URL", help="OpenPLC's web server, e.g. http://plc:8080")
     p.add_argument("--user", default="openplc", help="OpenPLC login (default: %(default)s)")
@@ -289,7 +289,122 @@ def _register_deploy(sub) -> None:
                    help="seconds the started PLC has to answer on Modbus and advance its heartbeat")
     p.add_argument("--http-timeout", type=float, default=10.0, help="seconds per request to the web server")
     p.add_argument("-v", "--verbose", action="store_true", help="print OpenPLC's compile log as it comes")
+
+
+def _register_deploy(sub) -> None:
+    # no abbreviations: `--password` must not pass for --password-file (a password on the command line)
+    p = sub.add_parser("deploy", help="build the program, load it onto a running OpenPLC, start it and check it runs",
+                       allow_abbrev=False)
+    _deploy_arguments(p)
     p.set_defaults(func=_cmd_deploy)
+
+
+def _cmd_hil(args) -> int:
+    """The sprayer program on a real OpenPLC with the plant model behind its psm layer."""
+    import socket
+    from pathlib import Path
+
+    from gateway.plc.exchange_map import load
+    from sprayer import hil
+    from sprayer import plcdeploy as dep
+    if args.files:
+        print("plc hil: error: the hardware-in-the-loop run is for the sprayer program (give no FILE.st)",
+              file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    params = hil.hil_params()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        control_port = s.getsockname()[1]
+    config = out / "psm_plant.json"
+    try:
+        password = _password(args)
+        dep.refuse_default_login(args.user, password, args.allow_default_login)
+        config.write_text(json.dumps(hil.plant_config(load(), params, control_port, out / "psm_plant.pid"), indent=1))
+        web = dep.OpenPlcWeb(args.openplc, timeout=args.http_timeout)
+        web.login(args.user, password)
+        web.set_hardware_layer(hil.PSM_LAYER, hil.psm_script(config, control_port))
+        print(f"hil: hardware layer {hil.PSM_LAYER} on {web.url}, its psm script starts the plant model", flush=True)
+    except dep.DeployError as exc:
+        print(f"hil: error: {exc}", file=sys.stderr)
+        return 1
+    rc = _cmd_deploy(args)
+    if rc:
+        return rc
+    exchange = load()
+    try:
+        _wait_port(control_port, 15.0)
+        link = _modbus(web.host, args.modbus_port, exchange, args.modbus_timeout)
+    except dep.DeployError as exc:
+        print(f"hil: error: {exc}", file=sys.stderr)
+        return 1
+    task_ms = 10.0
+    pairs = []
+    try:
+        modes, sources = exchange.mode_codes, exchange.source_codes
+        link.write({"cmd_mode": modes["MODE_SENSOR"], "cmd_source": sources["SOURCE_OPTICAL"], "cmd_compensate": 0,
+                    "cfg_valve_open_s": 0.0, "cfg_valve_close_s": 0.0, "cfg_sensor_ahead_m": params.sensor_ahead_m})
+        for speed in args.speeds:
+            link.write({"cmd_speed_mps": speed / 3.6})
+            npz = out / f"pass_{speed:g}kmh.npz"
+            print(f"hil: {speed:g} km/h on the real runtime ...", flush=True)
+            answer = hil.request(control_port, {"cmd": "pass", "speed_mps": speed / 3.6, "seed": args.seed,
+                                                "settle_s": args.settle_s, "out": str(npz), "timeout_s": 120},
+                                 timeout=180.0)
+            if not answer.get("ok"):
+                print(f"hil: error: the pass at {speed:g} km/h: {answer.get('error')}", file=sys.stderr)
+                return 1
+            trace, cycles = hil.trace_of(npz, params, speed)
+            soft = hil.soft_pass(params, speed, args.seed, args.settle_s, int(task_ms))
+            pairs.append(hil.pair(speed, trace, cycles, params, soft, task_ms))
+    finally:
+        link.close()
+        try:
+            hil.request(control_port, {"cmd": "quit"}, timeout=5.0)
+        except (OSError, RuntimeError):
+            pass
+        try:
+            web.stop()
+        except dep.DeployError:
+            pass
+    text = hil.table(pairs, task_ms)
+    (out / "hil_lags.md").write_text(text)
+    (out / "hil_lags.json").write_text(json.dumps([dict(p.__dict__, tolerance_m=p.tolerance_m,
+                                                        agrees=p.agrees()) for p in pairs], indent=1))
+    hil.plot(pairs, out / "hil_lags.png")
+    print(text, end="")
+    print(f"hil: the PLC was stopped; OpenPLC's hardware layer is still {hil.PSM_LAYER} (its Hardware page sets another)")
+    print(f"wrote {out / 'hil_lags.md'}, {out / 'hil_lags.json'}, {out / 'hil_lags.png'}")
+    return 0 if all(p.agrees() for p in pairs) else 3
+
+
+def _wait_port(port: int, timeout: float) -> None:
+    import socket
+    from sprayer.plcdeploy import DeployError
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise DeployError(f"the plant model did not start behind OpenPLC's psm layer (no control port {port} "
+                                  f"in {timeout:.0f} s): see OpenPLC's log on its Dashboard") from None
+            time.sleep(0.2)
+
+
+def _register_hil(sub) -> None:
+    p = sub.add_parser("hil", allow_abbrev=False,
+                       help="hardware in the loop: the sprayer program on a real OpenPLC, the plant behind its psm "
+                            "layer, lab passes in real time beside the soft PLC's")
+    _deploy_arguments(p)
+    p.add_argument("--speeds", type=lambda v: [float(x) for x in v.split(",")], default=[3.0, 5.0, 6.0],
+                   help="forward speeds, km/h (default: 3,5,6)")
+    p.add_argument("--seed", type=int, default=2019)
+    p.add_argument("--settle-s", type=float, default=2.0, help="seconds driven with nothing in view before a pass")
+    p.add_argument("--out", default="out/hil", help="folder for the lag table, traces and plot (default: %(default)s)")
+    p.set_defaults(func=_cmd_hil)
 
 
 def _register_example(sub) -> None:
@@ -297,7 +412,7 @@ def _register_example(sub) -> None:
     plc_example.register(sub)
 
 
-ACTIONS = [_register_check, _register_run, _register_build, _register_deploy, _register_example]
+ACTIONS = [_register_check, _register_run, _register_build, _register_deploy, _register_hil, _register_example]
 
 
 def register(subparsers) -> None:
