@@ -12,12 +12,13 @@ the ST statement it came from so that a run-time fault names file:line:col.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim_plc.runtime import helpers
-from sim_plc.runtime.names import collect_names, invariant, may_overflow, real32
+from sim_plc.runtime.names import collect_names, count_refs, has_return, loop_nesting, statement_count, invariant, may_overflow, real32
 from sim_plc.runtime.values import copyinto, default_value, mkarr, setf, wrap_value
 from sim_plc.st import ast as A
 from sim_plc.st.model import Model
@@ -28,6 +29,10 @@ from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem
 
 GEN_FILENAME = "<soft-plc>"
 LOOP_LIMIT = 1_000_000      # iterations of one WHILE/REPEAT (or non-constant FOR) loop in one scan
+INLINE_DEPTH = 3            # FB bodies written into their callers, at most this deep
+INLINE_STATEMENTS = 400     # ... and at most this big (statements)
+INLINE_LOOPS = 8            # ... while loops stay at most this deep (Python allows 20 nested blocks)
+LOCAL_REFS = 3             # a body keeps a variable it names this often (loops weighted) in a local
 FLAT_CHAIN_TERMS = 32       # a chain of this many operations is folded flat (Python nests at most 200)
 
 
@@ -190,13 +195,9 @@ class _Gen:
         used, assigned = set(), set()
         collect_names(info.pou.body, used, assigned)
         own = {k: v for k, v in info.vars.items() if v.section != "VAR_EXTERNAL"}
-        self.inline = {}
-        for k, v in own.items():
-            if v.constant and v.init is not None and isinstance(v.type, Elem):
-                try:
-                    self.inline[k] = self.value_code(self.const_value(v.init, v.type, info.vars))
-                except (ValueError, ZeroDivisionError, helpers.StRuntimeError):
-                    pass
+        self.inline = self.pou_constants(info)
+        self.self_code, self.prefix = "self", "v_"
+        self.loop_depth = self.inline_depth = 0
         self.span = info.pou.span
         if self.is_function:
             inputs = info.params("VAR_INPUT")
@@ -212,13 +213,19 @@ class _Gen:
             return
         self.emit(0, f"def B_{info.key}(self):")
         loads, stores = [], []
+        refs = count_refs(info.pou.body)
+        self.local = set()
         for k in sorted(used | assigned):
             v = own.get(k)
             if v is None or k in self.inline:
                 continue
             if v.section == "VAR_TEMP":
+                self.local.add(k)
                 loads.append(f"v_{k} = {self.init_code(v.type, v.init, info.vars)}")
                 continue
+            if refs[k] < LOCAL_REFS:
+                continue                # named once or twice: the attribute is cheaper than a local
+            self.local.add(k)
             loads.append(f"v_{k} = self.{k}")
             if k in assigned and isinstance(v.type, (Elem, EnumT)):
                 stores.append(f"self.{k} = v_{k}")
@@ -241,6 +248,40 @@ class _Gen:
                 self.emit(1, "pass")
         self.emit(0, "")
 
+    def pou_constants(self, info: PouInfo) -> dict[str, str]:
+        """The POU's elementary VAR CONSTANTs, as the code of their values (written in place)."""
+        out = {}
+        for k, v in info.vars.items():
+            if v.section != "VAR_EXTERNAL" and v.constant and v.init is not None and isinstance(v.type, Elem):
+                try:
+                    out[k] = self.value_code(self.const_value(v.init, v.type, info.vars))
+                except (ValueError, ZeroDivisionError, helpers.StRuntimeError):
+                    pass
+        return out
+
+    def can_inline(self, pou: PouInfo) -> bool:
+        """An FB body is written into its caller (no call, no locals to load and store) when it
+        has no RETURN, is small, and the loops it adds stay well inside Python's 20 nested blocks."""
+        body = pou.pou.body
+        return (self.inline_depth < INLINE_DEPTH and pou.kind == "FUNCTION_BLOCK"
+                and statement_count(body) <= INLINE_STATEMENTS and not has_return(body)
+                and self.loop_depth + loop_nesting(body) <= INLINE_LOOPS)
+
+    def inline_call(self, pou: PouInfo, inst: str, ind: int) -> None:
+        saved = (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span)
+        alias = self.new_tmp()
+        self.emit(ind, f"{alias} = {inst}")
+        self.info, self.inline, self.safe = pou, self.pou_constants(pou), {}
+        self.self_code, self.prefix, self.local = alias, f"v{alias}_", set()
+        self.inline_depth += 1
+        for k, v in pou.vars.items():
+            if v.section == "VAR_TEMP" and k not in self.inline:
+                self.local.add(k)
+                self.emit(ind, f"{self.prefix}{k} = {self.init_code(v.type, v.init, pou.vars)}")
+        self.block(pou.pou.body, ind)
+        self.inline_depth -= 1
+        self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span = saved
+
     def block(self, stmts: list[A.Stmt], ind: int) -> None:
         n = len(self.lines)
         for s in stmts:
@@ -253,7 +294,7 @@ class _Gen:
         if isinstance(s, A.Assign):
             t = s.target.rtype
             if isinstance(t, (ArrayT, StructT)):
-                self.emit(ind, f"_copyinto({self.ex(s.target)}, {self.ex(s.value)})")
+                self.copy_stmt(t, self.ex(s.target), self.ex(s.value), ind)
                 return
             self.emit(ind, f"{self.ex(s.target)} = {self.store(s.value, t)}")
         elif isinstance(s, A.CallStmt):
@@ -288,13 +329,18 @@ class _Gen:
                     self.emit(ind, "else:")
                     self.block(s.else_body, ind + 1)
         elif isinstance(s, A.For):
+            self.loop_depth += 1
             self.for_stmt(s, ind)
+            self.loop_depth -= 1
         elif isinstance(s, A.While):
+            self.loop_depth += 1
             guard = self.loop_guard(ind)
             self.emit(ind, f"while {self.ex(s.cond)}:")
             self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
+            self.loop_depth -= 1
         elif isinstance(s, A.Repeat):
+            self.loop_depth += 1
             guard = self.loop_guard(ind)
             self.emit(ind, "while True:")
             self.emit_guard(guard, ind + 1)
@@ -302,10 +348,24 @@ class _Gen:
             self.span = s.cond.span
             self.emit(ind + 1, f"if {self.ex(s.cond)}:")
             self.emit(ind + 2, "break")
+            self.loop_depth -= 1
         elif isinstance(s, A.Exit):
             self.emit(ind, "break")
         elif isinstance(s, A.Return):
             self.emit(ind, f"return v_{self.info.key}" if self.is_function else "return")
+
+    def copy_stmt(self, t, dst: str, src: str, ind: int) -> None:
+        """dst := src for an ARRAY or STRUCT, in place (a VAR_IN_OUT may refer to dst)."""
+        if isinstance(t, ArrayT) and len(t.dims) == 1 and isinstance(t.elem, (Elem, EnumT)):
+            self.emit(ind, f"{dst}[:] = {src}")
+        elif isinstance(t, StructT) and all(isinstance(f.type, (Elem, EnumT)) for f in t.fields.values()):
+            d, sv = self.new_tmp(), self.new_tmp()
+            self.emit(ind, f"{d} = {dst}; {sv} = {src}")
+            for f in t.fields.values():
+                k = f.name.upper()
+                self.emit(ind, f"{d}.{k} = {sv}.{k}")
+        else:
+            self.emit(ind, f"_copyinto({dst}, {src})")
 
     def for_stmt(self, s: A.For, ind: int) -> None:
         key = s.var.upper()
@@ -383,7 +443,10 @@ class _Gen:
                     post.insert(0, f"{self.ex(a.value)} = {inst}.{p.key}")
             else:
                 self.emit(ind, f"{inst}.{p.key} = {self.store(a.value, p.type)}")
-        self.emit(ind, f"B_{pou.key}({inst})")
+        if self.can_inline(pou):
+            self.inline_call(pou, inst, ind)
+        else:
+            self.emit(ind, f"B_{pou.key}({inst})")
         for line in post:
             self.emit(ind, line)
 
@@ -410,7 +473,7 @@ class _Gen:
             return self.inline[key]
         v = self.info.vars.get(key)
         if v is not None and v.section != "VAR_EXTERNAL":
-            return f"v_{key}"
+            return f"{self.prefix}{key}" if self.is_function or key in self.local else f"{self.self_code}.{key}"
         if key in self.model.globals:
             return f"G.{key}"
         if key == "__CURRENT_TIME":
@@ -480,7 +543,7 @@ class _Gen:
         if isinstance(e, A.Literal):
             return self.literal(e)
         if isinstance(e, A.Binary) and self.in_double(e):
-            return f"f32({self.exd(e)})"
+            return f"(_F32_1 * {self.exd(e)})"
         if isinstance(e, A.Name):
             if isinstance(e.sym, EnumT):
                 return str(e.sym.index(e.name))
@@ -560,6 +623,9 @@ class _Gen:
         if op in ("=", "<>", "<", "<=", ">", ">="):
             pyop = {"=": "==", "<>": "!="}.get(op, op)
             if real32(lt) and (self.in_double(e.left) or self.in_double(e.right)):
+                lit = _f32_exact_literal(e.right)
+                if lit is not None and not self.in_double(e.left):
+                    return f"(not not ({a} {pyop} {lit}))"
                 return f"({self.exd(e.left)} {pyop} {self.exd(e.right)})"
             if cat == "REAL" and isinstance(lt, Elem) and lt.bits == 32:
                 return f"(not not ({a} {pyop} {b}))"     # numpy's bool_ -> a Python bool
@@ -573,6 +639,9 @@ class _Gen:
             self.libm.add((f"_EXPT_{bits}", "EXPT", bits))
             return f"_EXPT_{bits}({a}, {b})"
         if op == "MOD":
+            if b.isdigit() and int(b) > 0:
+                t = self.new_tmp()
+                return f"({t} % {b} if ({t} := {a}) >= 0 else -(-{t} % {b}))"
             return f"imod({a}, {b})"
         if cat == "TIME" and op in ("*", "/") and isinstance(e.right.rtype, Elem):
             if e.right.rtype.category == "REAL":
@@ -592,11 +661,15 @@ class _Gen:
         callee: Callee = e.sym
         if callee.kind == "function":
             pou = callee.pou
-            args = []
+            given = {}
             for a in e.args:
                 p = pou.vars[a.name.upper()]
-                args.append(f"v_{p.key}={self.store(a.value, p.type)}")
-            return f"F_{pou.key}({', '.join(args)})"
+                given[p.key] = self.store(a.value, p.type)
+            inputs = pou.params("VAR_INPUT")
+            if all(v.key in given or isinstance(v.type, (Elem, EnumT)) for v in inputs):
+                args = [given.get(v.key) or self.init_code(v.type, v.init, pou.vars) for v in inputs]
+                return f"F_{pou.key}({', '.join(args)})"
+            return f"F_{pou.key}({', '.join(f'v_{k}={c}' for k, c in given.items())})"
         key = callee.name
         vals = [a.value for a in e.args]
         codes = [self.arg(v) for v in vals]
@@ -612,9 +685,15 @@ class _Gen:
                 return f"{fn}({codes[0]}, {codes[1]})"
             return f"{fn}({codes[0]})"
         if key in ("MIN", "MAX"):
+            if len(codes) == 2 and all(map(_plain, codes)):
+                a, b = codes            # min(a, b) keeps a unless b < a; max unless b > a
+                return f"({b} if {b} {'<' if key == 'MIN' else '>'} {a} else {a})"
             return f"{key.lower()}({', '.join(codes)})"
         if key == "LIMIT":
-            return f"limit({codes[0]}, {codes[1]}, {codes[2]})"
+            mn, x, mx = codes
+            if _plain(x):
+                return f"(({x} if {x} < {mx} else {mx}) if {x} > {mn} else {mn})"
+            return f"limit({mn}, {x}, {mx})"
         if key == "SEL":
             return f"({codes[2]} if {codes[0]} else {codes[1]})"
         if key == "MUX":
@@ -661,7 +740,7 @@ class _Gen:
             else:
                 inner = f"float({c})"
             if d.bits == 32:
-                return c if s is d else f"f32({inner})"
+                return c if s is d else f"(_F32_1 * {inner})"
             return inner
         if dc == "TIME":
             if sc == "REAL":
@@ -678,6 +757,30 @@ class _Gen:
                 return f"('T#' + str({c}) + 'ms')"
             return f"str({c})"
         return c
+
+
+_PLAIN = re.compile(r"[A-Za-z_][A-Za-z_0-9.]*|-?[0-9.]+(e-?[0-9]+)?")
+
+
+def _plain(code: str) -> bool:
+    """A name, attribute chain or number: cheap and free of side effects, so it may be
+    written twice in the generated code."""
+    return _PLAIN.fullmatch(code) is not None
+
+
+def _f32_exact_literal(e: A.Expr) -> str | None:
+    """An untyped REAL literal (a C double) that float32 holds exactly, as Python code: comparing
+    a REAL with it in float32 or in double gives the same answer."""
+    if isinstance(e, A.Literal) and e.kind == "real" and not e.type_prefix:
+        v = float(e.value)
+        if math.isfinite(v) and float(np.float32(v)) == v:
+            return repr(v)
+    return None
+
+
+def constant_value(model: Model, info: PouInfo, var: VarInfo):
+    """The value of a POU's VAR CONSTANT as the soft PLC holds it (REAL as float32)."""
+    return _Gen(model).const_value(var.init, var.type, info.vars)
 
 
 def compile_model(model: Model) -> Compiled:
@@ -705,7 +808,7 @@ def _compile(model: Model) -> Compiled:
     source = "\n".join(header + g.lines) + "\n"
     spans = [None] * len(header) + g.spans
     ns = {
-        "__name__": "soft_plc_generated", "f32": np.float32, "math": math, "NOW": 0,
+        "__name__": "soft_plc_generated", "f32": np.float32, "_F32_1": np.float32(1.0), "math": math, "NOW": 0,
         "_mkarr": mkarr, "_setf": setf, "_copyinto": copyinto,
     }
     for fn, key, bits in g.libm:

@@ -2,6 +2,8 @@
 names a body reads and writes, what a loop leaves unchanged, where C would wrap an integer."""
 from __future__ import annotations
 
+from collections import Counter
+
 from sim_plc.st import ast as A
 from sim_plc.st.types import Callee, Elem, VarInfo
 
@@ -102,3 +104,91 @@ def collect_names(stmts, used: set, assigned: set) -> None:
         elif isinstance(s, A.Repeat):
             expr(s.cond)
             collect_names(s.body, used, assigned)
+
+
+LOOP_WEIGHT = 8     # a reference inside a loop counts as this many
+
+
+def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
+    """How often the generated code of stmts names each variable (upper case), a loop's body
+    weighted: what decides whether a body keeps a variable in a local or uses the attribute."""
+    out = Counter() if out is None else out
+
+    def expr(e, w):
+        if e is None:
+            return
+        if isinstance(e, A.Name):
+            out[e.name.upper()] += w
+        elif isinstance(e, A.Member):
+            expr(e.obj, w)
+        elif isinstance(e, A.Index):
+            expr(e.obj, w)
+            for i in e.indices:
+                expr(i, w)
+        elif isinstance(e, A.Unary):
+            expr(e.operand, w)
+        elif isinstance(e, A.Binary):
+            expr(e.left, w)
+            expr(e.right, w)
+        elif isinstance(e, A.Call):
+            # an FB call names its instance once per argument and once to call it
+            out[e.name.upper()] += w * (len(e.args) + 1)
+            for a in e.args:
+                expr(a.value, w)
+
+    for s in stmts:
+        if isinstance(s, A.Assign):
+            expr(s.target, weight)
+            expr(s.value, weight)
+        elif isinstance(s, A.CallStmt):
+            expr(s.call, weight)
+        elif isinstance(s, A.If):
+            for c, b in s.branches:
+                expr(c, weight)
+                count_refs(b, weight, out)
+            count_refs(s.else_body or [], weight, out)
+        elif isinstance(s, A.Case):
+            expr(s.subject, weight)
+            for cl in s.clauses:
+                for lab in cl.labels:
+                    if isinstance(lab, A.CaseRange):
+                        expr(lab.low, weight)
+                        expr(lab.high, weight)
+                    else:
+                        expr(lab, weight)
+                count_refs(cl.body, weight, out)
+            count_refs(s.else_body or [], weight, out)
+        elif isinstance(s, (A.For, A.While, A.Repeat)):
+            inner = weight * LOOP_WEIGHT
+            if isinstance(s, A.For):
+                out[s.var.upper()] += inner
+                for e in (s.start, s.end, s.step):
+                    expr(e, weight)
+            else:
+                expr(s.cond, inner)
+            count_refs(s.body, inner, out)
+    return out
+
+
+def _children(s) -> list[list]:
+    if isinstance(s, A.If):
+        return [b for _, b in s.branches] + [s.else_body or []]
+    if isinstance(s, A.Case):
+        return [cl.body for cl in s.clauses] + [s.else_body or []]
+    if isinstance(s, (A.For, A.While, A.Repeat)):
+        return [s.body]
+    return []
+
+
+def statement_count(stmts) -> int:
+    return sum(1 + sum(statement_count(b) for b in _children(s)) for s in stmts)
+
+
+def has_return(stmts) -> bool:
+    return any(isinstance(s, A.Return) or any(has_return(b) for b in _children(s)) for s in stmts)
+
+
+def loop_nesting(stmts) -> int:
+    """The deepest nesting of loops in stmts (0: none)."""
+    return max((int(isinstance(s, (A.For, A.While, A.Repeat))) + max((loop_nesting(b) for b in _children(s)), default=0)
+                for s in stmts), default=0)
