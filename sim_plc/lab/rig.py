@@ -23,11 +23,43 @@ MAX_RUN_ON_S = 5.0  # a pass waits at most this long after the course for the sp
 REPORT_MARGIN_M = 0.2  # past the last sensor report moved to the nozzles, before a pass may end
 
 
-def load_plc(task_ms: float | None = None):
-    """A SoftPLC running the sprayer program, optionally at another task interval (ms)."""
-    if task_ms is not None and not (task_ms > 0 and float(task_ms).is_integer()):
-        raise ParamError(f"task_ms = {task_ms}: the PLC task interval must be a whole number of ms > 0")
-    return load_sprayer(None if task_ms is None else int(task_ms))
+ENGINES = ("python", "matiec")
+
+
+@dataclass(frozen=True)
+class PlcSpec:
+    """Which engine runs the sprayer program and at which task interval. Plain data, so that
+    each worker of a process pool loads its own PLC from it.
+
+    engine "python" is the soft PLC; "matiec" the program as MatIEC compiles it for OpenPLC
+    (needs OPENPLC_SOURCE and st_text, the program as one file in OpenPLC's order)."""
+    engine: str = "python"
+    task_ms: float | None = None
+    st_text: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ParamError(f"engine = {self.engine!r}: one of {', '.join(ENGINES)}")
+        if self.task_ms is not None and not (self.task_ms > 0 and float(self.task_ms).is_integer()):
+            raise ParamError(f"task_ms = {self.task_ms}: the PLC task interval must be a whole number of ms > 0")
+        if self.engine == "matiec" and not self.st_text:
+            raise ParamError("engine matiec: the program's ST text (st_text) is needed to compile it")
+
+    def load(self):
+        task_ms = None if self.task_ms is None else int(self.task_ms)
+        if self.engine == "python":
+            return load_sprayer(task_ms)
+        from sim_plc.matiec import toolchain
+        from sim_plc.matiec.engine import MatiecPLC
+        reason = toolchain.unavailable_reason()
+        if reason:
+            raise ParamError(f"engine matiec: {reason}")
+        return MatiecPLC.build(toolchain.ensure(), self.st_text, "sprayer.st", task_ms)
+
+
+def load_plc(task_ms: float | None = None, engine: str = "python", st_text: str | None = None):
+    """The sprayer program in the soft PLC (or the MatIEC engine), optionally at another task interval (ms)."""
+    return PlcSpec(engine, task_ms, st_text).load()
 
 
 def _port(plc, name: str):

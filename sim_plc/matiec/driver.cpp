@@ -36,11 +36,12 @@ int receive_tcp_message(uint8_t *, size_t, int) { return -1; }
 int close_tcp_connection(int) { return -1; }
 
 static unsigned long tick_count;
+static unsigned long long tick_ns;   // the clock's step per scan: the program's task tick unless set
 
 static void update_time() {
     // glueVars.cpp's updateTime(): the clock advances by the task tick after each scan
-    __CURRENT_TIME.tv_sec += common_ticktime__ / 1000000000ULL;
-    __CURRENT_TIME.tv_nsec += common_ticktime__ % 1000000000ULL;
+    __CURRENT_TIME.tv_sec += tick_ns / 1000000000ULL;
+    __CURRENT_TIME.tv_nsec += tick_ns % 1000000000ULL;
     if (__CURRENT_TIME.tv_nsec >= 1000000000ULL) {
         __CURRENT_TIME.tv_nsec -= 1000000000ULL;
         __CURRENT_TIME.tv_sec += 1;
@@ -54,7 +55,10 @@ const char *ref_name(int i) { return table[i].name; }
 const char *ref_type(int i) { return table[i].type; }
 void *ref_ptr(int i) { return table[i].ptr; }
 unsigned ref_size(int i) { return table[i].size; }
-unsigned long long ref_tick_ns() { return common_ticktime__; }
+unsigned long long ref_tick_ns() { return tick_ns ? tick_ns : common_ticktime__; }
+// A single-task program run at another interval (a lab run at 1 ms): every tick runs the task,
+// so stepping the clock by ns instead of the configured tick is that task at ns.
+void ref_set_tick_ns(unsigned long long ns) { tick_ns = ns; }
 
 void ref_init() {
     // every located variable starts at 0, as in a freshly started runtime, then the program's init
@@ -62,6 +66,7 @@ void ref_init() {
     __CURRENT_TIME.tv_sec = 0;
     __CURRENT_TIME.tv_nsec = 0;
     tick_count = 0;
+    if (!tick_ns) tick_ns = common_ticktime__;
     config_init__();
 }
 

@@ -5,6 +5,8 @@ It is the yardstick of the soft PLC: the differential suite runs the same
 input trace through both and compares every located variable after every
 scan, bit for bit. The compiled library is cached by the hash of the
 toolchain, the program text and the driver, so a program is compiled once.
+`MatiecPLC` puts it behind the soft PLC's interface (located variables by
+address or path, the program's constants by path) so the lab can run either.
 """
 from __future__ import annotations
 
@@ -86,6 +88,7 @@ class ReferencePLC:
         lib.ref_tick_ns.restype = ctypes.c_ulonglong
         lib.ref_ticks.restype = ctypes.c_ulong
         lib.ref_scan.argtypes = [ctypes.c_uint]
+        lib.ref_set_tick_ns.argtypes = [ctypes.c_ulonglong]
         lib.ref_run.argtypes = [ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p, ctypes.c_void_p,
                                 ctypes.c_void_p, ctypes.c_void_p]
         self._lib = lib
@@ -109,6 +112,15 @@ class ReferencePLC:
 
     def scan(self, n: int = 1) -> None:
         self._lib.ref_scan(n)
+
+    def set_tick_ms(self, ms: int) -> None:
+        """Step the clock by ms per scan instead of the configured task tick (single-task programs)."""
+        self._lib.ref_set_tick_ns(int(ms) * 1_000_000)
+        self.tick_ms = self._lib.ref_tick_ns() / 1e6
+
+    def pointer(self, address: str) -> int:
+        """The address in memory of a located variable's storage."""
+        return self._lib.ref_ptr(self._var(address).index)
 
     def _var(self, address: str) -> RefVar:
         v = self._by_address.get(address.upper())
@@ -170,3 +182,163 @@ def build_library(tc: Toolchain, st_text: str, st_name: str = "program.st") -> P
                 raise RuntimeError(f"linking the reference engine failed:\n{r.stdout}{r.stderr}")
             (prog.dir / "libplc.so").rename(lib)
     return lib
+
+
+# IEC type -> the ctypes type of its C storage
+C_TYPES = {"BOOL": ctypes.c_uint8, "SINT": ctypes.c_int8, "USINT": ctypes.c_uint8, "BYTE": ctypes.c_uint8,
+           "INT": ctypes.c_int16, "UINT": ctypes.c_uint16, "WORD": ctypes.c_uint16, "DINT": ctypes.c_int32,
+           "UDINT": ctypes.c_uint32, "DWORD": ctypes.c_uint32, "LINT": ctypes.c_int64, "ULINT": ctypes.c_uint64,
+           "LWORD": ctypes.c_uint64, "REAL": ctypes.c_float, "LREAL": ctypes.c_double}
+
+
+class MatiecPLC:
+    """The MatIEC-compiled C of a program behind the soft PLC's interface: scan, advance, and
+    (get, set) by address or by path for the located variables; the program's VAR CONSTANTs
+    (mode codes and the like) by path. Other internal variables live in C structs MatIEC does
+    not describe, so they are not reachable. A run-time fault in C (a division by zero) is not
+    caught: OpenPLC's runtime would die of it as this process would."""
+
+    engine = "matiec"
+
+    def __init__(self, ref: ReferencePLC, model, task_ms: int | None = None):
+        from sim_plc.runtime.softplc import collect_located
+        self.ref = ref
+        self.model = model
+        self.fault = None
+        if task_ms is not None:
+            if len(model.tasks) != 1:
+                raise ValueError(f"task_ms: the MatIEC engine changes the interval of a single-task program only "
+                                 f"(this one has {len(model.tasks)} tasks)")
+            ref.set_tick_ms(task_ms)
+        ref.restart()
+        self.tick_ms = ref.tick_ms
+        self._located = collect_located(model)
+        by_addr = {v.address: v.iec_type for v in ref.vars}
+        mine = {lv.address: lv.iec_type for lv in self._located}
+        if by_addr != mine:
+            raise RuntimeError(f"MatIEC's located variables {sorted(by_addr)} differ from the program's {sorted(mine)}")
+        self._by_path = {lv.path.upper(): lv for lv in self._located}
+        self._target_ms = 0.0
+
+    @classmethod
+    def build(cls, tc: Toolchain, st_text: str, st_name: str = "program.st",
+              task_ms: int | None = None) -> "MatiecPLC":
+        from sim_plc.st import check, parse_text
+        model = check(parse_text(st_text, st_name))
+        return cls(ReferencePLC.build(tc, st_text, st_name), model, task_ms)
+
+    # ------------------------------------------------------------ clock
+    @property
+    def time_ms(self) -> float:
+        return self.ref.time_ms
+
+    @property
+    def time_s(self) -> float:
+        return self.ref.time_ms / 1000.0
+
+    @property
+    def tick_s(self) -> float:
+        return self.tick_ms / 1000.0
+
+    @property
+    def running(self) -> bool:
+        return True
+
+    def scan(self, n: int = 1) -> None:
+        if n > 0:
+            self.ref.scan(n)
+
+    def cold_restart(self) -> None:
+        """Every variable to its initial value and the clock to 0 (config_init__ again)."""
+        self.ref.restart()
+        self._target_ms = 0.0
+
+    def advance(self, seconds: float) -> None:
+        """As SoftPLC.advance: whole ticks, the remainder carried to the next call."""
+        self._target_ms = max(self._target_ms, float(self.time_ms)) + seconds * 1000.0
+        self.scan(int(np.floor((self._target_ms - self.time_ms) / self.tick_ms + 1e-9)))
+
+    # ------------------------------------------------------------ value access
+    def located(self) -> list:
+        return list(self._located)
+
+    def accessor(self, ref: str) -> tuple:
+        """(get, set) of a located variable by address or path (straight on the C storage), or
+        (get, refusing set) of a VAR CONSTANT by path."""
+        lv = self._located_var(ref)
+        if lv is None:
+            value = self._constant(ref)
+            return (lambda: value), _refuse_constant(ref)
+        from sim_plc.runtime.values import coerce
+        cell = C_TYPES[lv.iec_type].from_address(self.ref.pointer(lv.address))
+        t = _elem(lv.iec_type)
+        if lv.iec_type == "BOOL":
+            def get():
+                return bool(cell.value)
+        else:
+            def get():
+                return cell.value
+
+        def set_(value):
+            cell.value = coerce(value, t)
+        return get, set_
+
+    def get(self, ref: str):
+        return self.accessor(ref)[0]()
+
+    def set(self, ref: str, value) -> None:
+        self.accessor(ref)[1](value)
+
+    def type_of(self, ref: str) -> str:
+        lv = self._located_var(ref)
+        if lv is not None:
+            return lv.iec_type
+        from sim_plc.st.types import type_name
+        return type_name(self._constant_var(ref)[1].type)
+
+    def _located_var(self, ref: str):
+        if ref.startswith("%"):
+            lv = next((v for v in self._located if v.address == ref.upper()), None)
+            if lv is None:
+                raise KeyError(f"no variable is located at {ref.upper()}")
+            return lv
+        return self._by_path.get(ref.upper())
+
+    def _constant_var(self, ref: str):
+        from sim_plc.st.types import FbT
+        parts = ref.split(".")
+        inst = next((i for i in self.model.instances if i.name.upper() == parts[0].upper()), None)
+        if inst is None:
+            raise KeyError(f"{ref}: no program instance named {parts[0]}")
+        info, var = inst.pou, None
+        for k, step in enumerate(parts[1:]):
+            var = info.vars.get(step.upper())
+            if var is None:
+                raise KeyError(f"{ref}: {info.name} has no variable {step}")
+            if k < len(parts) - 2:
+                if not isinstance(var.type, FbT):
+                    raise KeyError(f"{ref}: {step} is not a function block instance")
+                info = var.type.pou
+        if var is None or not var.constant or var.init is None:
+            raise KeyError(f"{ref}: the MatIEC engine reaches located variables and VAR CONSTANTs only")
+        return info, var
+
+    def _constant(self, ref: str):
+        from sim_plc.runtime.compiler import constant_value
+        from sim_plc.st.types import EnumT
+        info, var = self._constant_var(ref)
+        value = constant_value(self.model, info, var)
+        if isinstance(var.type, EnumT):
+            return var.type.values[value]
+        return float(value) if isinstance(value, np.floating) else value
+
+
+def _elem(iec_type: str):
+    from sim_plc.st.types import ELEMENTARY
+    return ELEMENTARY[iec_type]
+
+
+def _refuse_constant(ref: str):
+    def set_(value):
+        raise KeyError(f"{ref} is a constant")
+    return set_

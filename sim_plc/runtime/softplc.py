@@ -73,7 +73,7 @@ class SoftPLC:
         self._ticks = 0
         self._target_ms = 0.0
         self.fault: PlcFault | None = None
-        self._located = self._collect_located()
+        self._located = collect_located(model)
         self._input_slots = {lv.address: i for i, lv in enumerate(v for v in self._located if v.direction == "input")}
         self._image = [None] * len(self._input_slots)
         self._spare_inputs: dict[str, object] = {}
@@ -162,22 +162,6 @@ class SoftPLC:
     def _owner_attr(self, path: str) -> tuple[str, str]:
         inst, attr = path.split(".", 1)
         return inst.upper(), attr.upper()
-
-    def _collect_located(self) -> list[LocatedVar]:
-        out = []
-
-        def add(v: VarInfo, path: str):
-            table, addr, regs = modbus_location(v.address)
-            out.append(LocatedVar(v.address.text, path, type_name(v.type), table, addr, regs,
-                                  v.address.direction, v.comment))
-        for inst in self.model.instances:
-            for v in inst.pou.vars.values():
-                if v.address is not None:
-                    add(v, f"{inst.name}.{v.name}")
-        for v in self.model.globals.values():
-            if v.address is not None:
-                add(v, v.name)
-        return out
 
     def _inputs_to_image(self) -> None:
         """Seed the input image from the variables' initial values."""
@@ -405,6 +389,24 @@ class SoftPLC:
     def snapshot(self, refs: list[str]) -> dict:
         with self.lock:
             return {r: self.get(r) for r in refs}
+
+
+def collect_located(model: Model) -> list[LocatedVar]:
+    """Every located variable of a checked program: program instances' first, then globals."""
+    out = []
+
+    def add(v: VarInfo, path: str):
+        table, addr, regs = modbus_location(v.address)
+        out.append(LocatedVar(v.address.text, path, type_name(v.type), table, addr, regs,
+                              v.address.direction, v.comment))
+    for inst in model.instances:
+        for v in inst.pou.vars.values():
+            if v.address is not None:
+                add(v, f"{inst.name}.{v.name}")
+    for v in model.globals.values():
+        if v.address is not None:
+            add(v, v.name)
+    return out
 
 
 def _readonly(ref):
