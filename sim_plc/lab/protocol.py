@@ -111,7 +111,31 @@ def events_of_pass(trace: PassTrace, params: PlantParams) -> tuple[list[TargetEv
 
 def run_lag_series(rig: LabRig, protocol: LagProtocol, *, compensate: bool, open_s: float = 0.0,
                    close_s: float = 0.0, progress: Callable[[int], None] | None = None) -> LagSeries:
-    """All speeds x replications with the program's compensation off or on."""
+    """All speeds x replications with the program's compensation off or on, on one rig in turn."""
+    rows: list[EventRow] = []
+    spurious = 0
+    example = None
+    for speed in protocol.speeds_kmh:
+        part = run_speed(rig, protocol, speed, compensate=compensate, open_s=open_s, close_s=close_s,
+                         detail=example is None and speed == max(protocol.speeds_kmh), progress=progress)
+        rows += part.rows
+        spurious += part.spurious
+        example = example or part.example
+    return LagSeries(compensate, open_s, close_s, rows, spurious, example)
+
+
+@dataclass
+class SpeedPart:
+    """The passes of one speed: a unit of work on its own."""
+    rows: list[EventRow]
+    spurious: int
+    example: PassTrace | None
+
+
+def run_speed(rig: LabRig, protocol: LagProtocol, speed: float, *, compensate: bool, open_s: float = 0.0,
+              close_s: float = 0.0, detail: bool = False,
+              progress: Callable[[int], None] | None = None) -> SpeedPart:
+    """Every replication at one speed; detail: record the first pass in detail."""
     course = protocol.course()
     gaps = [math.nan] + [b.x_start - a.x_end for a, b in zip(course.targets, course.targets[1:])]
     base = rig.params
@@ -119,25 +143,23 @@ def run_lag_series(rig: LabRig, protocol: LagProtocol, *, compensate: bool, open
     spurious = 0
     example = None
     rig.configure(mode="sensor", compensate=compensate, open_s=open_s, close_s=close_s)
-    for speed in protocol.speeds_kmh:
-        params = rig.drive_at(speed / 3.6)
-        rig.settle(protocol.settle_s, random.Random(protocol.seed))
-        for rep in range(protocol.replications):
-            rng = replication_rng(protocol.seed, speed, rep)
-            detail = example is None and speed == max(protocol.speeds_kmh)
-            trace = rig.run_pass(course, rng, detail=detail)
-            if detail:
-                example = trace
-            evs, sp = events_of_pass(trace, params)
-            spurious += sp
-            for ev in evs:
-                rows.append(EventRow(compensate, speed, rep, ev.target, gaps[ev.target], ev.sprayed,
-                                     ev.start_delay_s, ev.stop_delay_s, ev.start_lag_m, ev.stop_lag_m,
-                                     ev.start_bridged, ev.stop_bridged, ev.breaks, trace.latencies[ev.target]))
-            if progress:
-                progress(1)
+    params = rig.drive_at(speed / 3.6)
+    rig.settle(protocol.settle_s, random.Random(protocol.seed))
+    for rep in range(protocol.replications):
+        rng = replication_rng(protocol.seed, speed, rep)
+        trace = rig.run_pass(course, rng, detail=detail and rep == 0)
+        if detail and rep == 0:
+            example = trace
+        evs, sp = events_of_pass(trace, params)
+        spurious += sp
+        for ev in evs:
+            rows.append(EventRow(compensate, speed, rep, ev.target, gaps[ev.target], ev.sprayed,
+                                 ev.start_delay_s, ev.stop_delay_s, ev.start_lag_m, ev.stop_lag_m,
+                                 ev.start_bridged, ev.stop_bridged, ev.breaks, trace.latencies[ev.target]))
+        if progress:
+            progress(1)
     rig.drive_at(base.speed_mps)
-    return LagSeries(compensate, open_s, close_s, rows, spurious, example)
+    return SpeedPart(rows, spurious, example)
 
 
 def calibration(series: LagSeries) -> tuple[float, float]:
