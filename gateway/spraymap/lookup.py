@@ -1,0 +1,120 @@
+"""Per-section canopy cross-section ahead of the nozzles, from a tree map (pure functions).
+
+A surveyed tree is known by its centre (UTM), its length along the row, its top
+and its volume per height section (seed 000 II-D: thirds of the plane height,
+V = integral of 2 R ds dz). Within a section the canopy's depth R (surface to
+the tree's centre plane, what the LiDAR's setpoints call depth) is taken as the
+section's mean, V_j / (2 L h_j) over the height h_j the canopy fills, and along
+the row as an ellipse, R(s) = (4 / pi) R_j sqrt(1 - (2 (s - c) / L)^2), so that
+the cross-section integrated along the row gives back each half of the tree's
+measured volume. A boom band's cross-section is the sum over sections of its
+overlap with the section times that depth (m2: depth x band height).
+
+The geometry is asked for at the point the PLC's look-ahead queue expects it:
+lookahead_m ahead of the nozzles (the queue carries it that far back), the
+nozzles being antenna_ahead_m behind the GNSS antenna.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gateway.setpoints import Boom
+
+PLANE_SECTIONS = 3
+
+
+@dataclass(frozen=True)
+class TreeMap:
+    east_m: np.ndarray               # (m,) tree centre, UTM (m)
+    north_m: np.ndarray
+    length_m: np.ndarray             # (m,) canopy length along the row (m)
+    height_m: np.ndarray             # (m,) canopy top (m)
+    section_volumes_m3: np.ndarray   # (m, 3) bottom, middle, top
+    plane_height_m: float = 4.0      # the survey's plane, split in thirds
+
+    def __post_init__(self) -> None:
+        m = self.east_m.shape[0]
+        for name in ("north_m", "length_m", "height_m"):
+            if getattr(self, name).shape != (m,):
+                raise ValueError(f"TreeMap.{name}: shape {getattr(self, name).shape}, expected ({m},)")
+        if self.section_volumes_m3.shape != (m, PLANE_SECTIONS):
+            raise ValueError(f"TreeMap.section_volumes_m3: shape {self.section_volumes_m3.shape}, expected ({m}, 3)")
+        for name, arr in (("east_m", self.east_m), ("north_m", self.north_m), ("height_m", self.height_m)):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"TreeMap.{name}: tree {int(np.flatnonzero(~np.isfinite(arr))[0])} is not finite")
+        bad = np.flatnonzero(~(self.length_m > 0))
+        if bad.size:
+            raise ValueError(f"TreeMap.length_m: tree {int(bad[0])} has length {self.length_m[bad[0]]} m")
+        bad = np.flatnonzero(~np.all(self.section_volumes_m3 >= 0, axis=1))
+        if bad.size:
+            raise ValueError(f"TreeMap.section_volumes_m3: tree {int(bad[0])} has a negative or missing volume")
+        if not self.plane_height_m > 0:
+            raise ValueError(f"TreeMap.plane_height_m = {self.plane_height_m}: must be > 0")
+
+
+def tree_map_from_table(text: str, plane_height_m: float = 4.0, where: str = "trees.csv") -> TreeMap:
+    """The survey's tree table (gateway/geo/georef.py's trees.csv): the placed trees."""
+    rows = [r for r in csv.DictReader(io.StringIO(text)) if r.get("placed", "").strip() == "True"]
+    cols = ("east_m", "north_m", "length_m", "height_m", "volume_bottom_m3", "volume_middle_m3", "volume_top_m3")
+    vals = np.empty((len(rows), len(cols)))
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            try:
+                vals[i, j] = float(r[c])
+            except (KeyError, TypeError, ValueError):
+                raise ValueError(f"{where}: placed tree {i + 1} ({r.get('side')} {r.get('index')}): "
+                                 f"{c} = {r.get(c)!r} is not a number") from None
+    return TreeMap(vals[:, 0], vals[:, 1], vals[:, 2], vals[:, 3], vals[:, 4:7], plane_height_m)
+
+
+def section_depths(tmap: TreeMap) -> tuple[np.ndarray, np.ndarray]:
+    """Per tree and plane section: the mean depth R_j (m) and the height span [lo, hi] it fills."""
+    h = tmap.plane_height_m / PLANE_SECTIONS
+    lo = np.arange(PLANE_SECTIONS) * h
+    hi = np.minimum(lo + h, tmap.height_m[:, None])                       # the canopy ends at its top
+    filled = np.clip(hi - lo, 0.0, None)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(filled > 0, tmap.section_volumes_m3 / (2.0 * tmap.length_m[:, None] * filled), 0.0)
+    return depth, np.stack([np.broadcast_to(lo, hi.shape), hi], axis=-1)
+
+
+def band_overlaps(spans: np.ndarray, boom: Boom) -> np.ndarray:
+    """(m, 3, sections): metres of each boom band inside each tree's filled section span."""
+    b_lo = boom.base_m + np.arange(boom.sections) * boom.pitch_m
+    lo = np.maximum(spans[..., 0:1], b_lo)
+    hi = np.minimum(spans[..., 1:2], b_lo + boom.pitch_m)
+    return np.clip(hi - lo, 0.0, None)
+
+
+def section_geometry(tmap: TreeMap, east_m, north_m, heading_deg, boom: Boom = Boom(), *,
+                     lookahead_m: float = 0.0, antenna_ahead_m: float = 0.0, reach_m: float = 3.0) -> np.ndarray:
+    """Canopy cross-section (m2) per position, side (0 left, 1 right) and boom band: shape (n, 2, sections).
+
+    heading_deg: grid bearing of travel, clockwise from grid north. Trees farther than
+    reach_m to either side (the next rows) are not sprayed from this alley."""
+    e, n, hd = (np.atleast_1d(np.asarray(v, float)) for v in (east_m, north_m, heading_deg))
+    e, n, hd = np.broadcast_arrays(e, n, hd)
+    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(n)) and np.all(np.isfinite(hd))):
+        raise ValueError("section_geometry: position and heading must be finite")
+    if not (math.isfinite(lookahead_m) and lookahead_m >= 0):
+        raise ValueError(f"section_geometry: lookahead_m = {lookahead_m}: must be a distance >= 0 m")
+    b = np.deg2rad(hd)[:, None]
+    fe, fn = np.sin(b), np.cos(b)                      # forward
+    de, dn = tmap.east_m[None, :] - e[:, None], tmap.north_m[None, :] - n[:, None]
+    along = de * fe + dn * fn - (lookahead_m - antenna_ahead_m)   # tree centre ahead of the point asked
+    lateral = de * fn - dn * fe                        # > 0: right of travel
+    u = 2.0 * along / tmap.length_m[None, :]
+    profile = np.where(np.abs(u) < 1.0, (4.0 / np.pi) * np.sqrt(np.clip(1.0 - u * u, 0.0, None)), 0.0)
+    near = (np.abs(lateral) <= reach_m) & (lateral != 0.0)
+    depth, spans = section_depths(tmap)
+    per_tree = np.einsum("mj,mjk->mk", depth, band_overlaps(spans, boom))      # (m, sections) m2 at the peak mean
+    out = np.zeros((e.size, 2, boom.sections))
+    for side, on_side in ((0, lateral < 0), (1, lateral > 0)):
+        w = profile * (near & on_side)
+        out[:, side, :] = w @ per_tree
+    return out
