@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gateway.asapplied.pertree import TreeDoses
 from gateway.lidar.plainlog import read_npz
 from gateway.lidar_feed import LidarFeed
 from gateway.logbook import Logbook
@@ -31,6 +32,7 @@ from sim_plc.lab.rig import LabRig, load_plc
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.plant.course import Course, Target
 from sim_plc.plant.params import PlantParams
+from sprayer import asapplied as asapplied_record
 
 TRUNK_TOP_M = 0.6            # the optical sensors look over the trunks at the canopy
 CANOPY_HALF_WIDTH_M = 0.7    # the simulated canopies reach 0.55-0.8 m out from the trunk
@@ -48,6 +50,8 @@ class PassResult:
     log_gaps: int
     x: np.ndarray                       # nozzle position per plant step (m)
     spray: dict[str, np.ndarray]        # side -> spray bits per plant step
+    t: np.ndarray                       # time of each plant step (s)
+    section_litres: np.ndarray          # (steps, 2, sections) what each section's nozzles gave (l)
 
 
 def course_from_truth(truth: dict, run_length_m: float) -> Course:
@@ -101,7 +105,8 @@ def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course:
 
         rig.settle(2.0, rng)
         before = rig.totals_l()
-        trace = rig.run_pass(course, rng, hook=gateway, wait_spray_stop=False)   # every pass ends at the same place
+        trace = rig.run_pass(course, rng, hook=gateway, wait_spray_stop=False,   # every pass ends at the same place
+                             section_litres=True)
         after = rig.totals_l()
         link.close()
         if book is not None:
@@ -109,7 +114,7 @@ def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course:
     delta = {k: after[k] - before[k] for k in after}
     left, right = delta["conv_left"] + delta["sensor_left"], delta["conv_right"] + delta["sensor_right"]
     return PassResult(label, left + right, left, right, trace.litres_plant, counts["records"], counts["gaps"],
-                      trace.x, trace.spray)
+                      trace.x, trace.spray, trace.t, trace.section_litres)
 
 
 def plot_passes(passes: list[PassResult], course: Course, path: Path, sections: int) -> None:
@@ -138,7 +143,8 @@ def plot_passes(passes: list[PassResult], course: Course, path: Path, sections: 
     plt.close(fig)
 
 
-def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
+def run(out: Path, *, run_dir: Path | None = None, progress=print,
+        asapplied: tuple[str, ...] = asapplied_record.FORMATS) -> dict:
     from sim_plc.orchard import RunConfig, simulate_run
 
     out.mkdir(parents=True, exist_ok=True)
@@ -166,27 +172,42 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
         progress(f"    {label:16s} {res.litres:6.2f} l  (flow log: {res.log_records} records, {res.log_gaps} gaps)")
         passes.append(res)
     plot_passes(passes, course, out / "spray_passes.png", params.sections)
-    summary = summarize(passes, report, float(meta["track_length_m"]),
-                        float(truth["config"]["orchard"]["row_spacing_m"]))
+    length_m, row_spacing_m = float(meta["track_length_m"]), float(truth["config"]["orchard"]["row_spacing_m"])
+    doses = [asapplied_record.write_pass(out / "asapplied", p.label, p.t, p.x, p.section_litres, truth, meta,
+                                         length_m * row_spacing_m, asapplied) for p in passes]
+    summary = summarize(passes, report, length_m, row_spacing_m, doses)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "summary.md").write_text(summary_markdown(summary))
     return summary
 
 
-def summarize(passes: list[PassResult], report: dict, length_m: float, row_spacing_m: float) -> dict:
+def summarize(passes: list[PassResult], report: dict, length_m: float, row_spacing_m: float,
+              doses: list[TreeDoses]) -> dict:
+    """doses: what each pass's trees received (the as-applied record), pass by pass."""
     area_ha = length_m * row_spacing_m / 10_000.0        # both half-rows sprayed from one alley
     conv = passes[0].litres
     rows = []
-    for p in passes:
+    for p, d in zip(passes, doses):
+        treated = np.isfinite(d.l_per_m3)
+        overall = d.l_per_m3_overall()
         rows.append({"pass": p.label, "litres": round(p.litres, 2), "l_per_ha": round(p.litres / area_ha, 1),
                      "saving_pct": round(100.0 * (1.0 - p.litres / conv), 1) if conv > 0 else None,
-                     "litres_nozzles": round(p.litres_nozzles, 2)})
+                     "litres_nozzles": round(p.litres_nozzles, 2),
+                     "litres_on_trees": round(float(d.litres.sum()), 2),
+                     "litres_off_target": round(float(d.off_target_l.sum()), 2),
+                     "l_per_m3_canopy": round(overall, 4) if np.isfinite(overall) else None,
+                     "l_per_m3_tree_p10_p90": [round(float(q), 3) for q in
+                                               np.percentile(d.l_per_m3[treated], [10, 90])] if treated.any()
+                     else None})
     return {"passes": rows, "area_ha": round(area_ha, 4), "survey": report.get("sides", report)}
 
 
 def summary_markdown(summary: dict) -> str:
-    lines = ["| pass | litres (PLC flowmeter) | l/ha | saving vs conventional |", "| --- | --- | --- | --- |"]
+    lines = ["| pass | litres (PLC flowmeter) | l/ha | saving vs conventional | litres on trees (nozzles) "
+             "| litres per m3 of canopy |", "| --- | --- | --- | --- | --- | --- |"]
     for r in summary["passes"]:
         saving = "" if r["saving_pct"] is None else f"{r['saving_pct']:.1f} %"
-        lines.append(f"| {r['pass']} | {r['litres']:.2f} | {r['l_per_ha']:.0f} | {saving} |")
+        lpm3 = "" if r["l_per_m3_canopy"] is None else f"{r['l_per_m3_canopy']:.3f}"
+        lines.append(f"| {r['pass']} | {r['litres']:.2f} | {r['l_per_ha']:.0f} | {saving} "
+                     f"| {r['litres_on_trees']:.2f} | {lpm3} |")
     return "\n".join(lines) + "\n"

@@ -37,3 +37,32 @@ def test_sensor_passes_spray_less_than_conventional_and_lidar_least(demo):
     # the PLC's flowmeter totalizer agrees with what the nozzles gave
     for p in summary["passes"]:
         assert p["litres"] == pytest.approx(p["litres_nozzles"], rel=0.05)
+
+
+def test_each_tree_s_litres_come_from_the_nozzles_and_are_written_as_the_as_applied_map(demo):
+    import xml.etree.ElementTree as ET
+    out, summary = demo
+    truth = json.loads((out / "run" / "truth.json").read_text())
+    present = sum(t["present"] for t in truth["trees"])
+    by_pass = {p["pass"]: p for p in summary["passes"]}
+    for label, slug in (("conventional", "conventional"), ("sensor, optical", "sensor_optical"),
+                        ("sensor, LiDAR", "sensor_lidar")):
+        folder = out / "asapplied" / slug
+        doc = json.loads((folder / "trees.geojson").read_text())
+        assert len(doc["features"]) == present
+        litres = [f["properties"]["litres"] for f in doc["features"]]
+        assert all(v > 0 for v in litres), label                     # every tree got some spray
+        row = by_pass[label]
+        # what the trees got plus what fell beside them is what the nozzles gave, no more, no less
+        nozzles = sum(litres) + sum(doc["properties"]["off_target_l"].values())
+        assert nozzles == pytest.approx(row["litres_nozzles"], abs=0.01)
+        assert row["litres_on_trees"] == pytest.approx(sum(litres), abs=0.01)
+        assert (folder / "map.png").stat().st_size > 10_000
+        tim = ET.parse(folder / "TASKDATA" / "TASKDATA.XML").getroot().find("TSK/TIM")
+        total_ml = next(int(d.get("B")) for d in tim.findall("DLV") if d.get("C") == "DET-1")
+        assert total_ml == pytest.approx(1000 * nozzles, abs=2)
+    # spraying only at the canopy puts less beside the trees, and less per m3 on them, than spraying everything
+    conv, lidar = by_pass["conventional"], by_pass["sensor, LiDAR"]
+    assert lidar["litres_off_target"] < 0.5 * conv["litres_off_target"]
+    assert 0 < lidar["l_per_m3_canopy"] < conv["l_per_m3_canopy"]
+    assert "litres per m3 of canopy" in (out / "summary.md").read_text()

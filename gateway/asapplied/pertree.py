@@ -42,6 +42,12 @@ class TreeDoses:
     t_center_s: np.ndarray        # (m,) when the nozzles passed the tree's centre (s; nan if never)
     off_target_l: np.ndarray      # (2,) litres per side sprayed outside every tree
     total_l: float                # everything the nozzles gave
+    volume_m3: np.ndarray         # (m,) the trees' canopy volumes
+
+    def l_per_m3_overall(self) -> float:
+        """Litres on the trees per m3 of their canopy, all trees together (nan without volume)."""
+        v = float(self.volume_m3.sum())
+        return float(self.litres.sum()) / v if v > 0 else float("nan")
 
 
 def validate_output(out: SprayOutput) -> None:
@@ -113,4 +119,4 @@ def doses_per_tree(out: SprayOutput, trees: TreeExtents) -> TreeDoses:
     litres = per.sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         lpm3 = np.where(trees.volume_m3 > 0, litres / trees.volume_m3, np.nan)
-    return TreeDoses(per, litres, lpm3, t_center, off, float(out.litres.sum()))
+    return TreeDoses(per, litres, lpm3, t_center, off, float(out.litres.sum()), trees.volume_m3.copy())

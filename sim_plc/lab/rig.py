@@ -50,6 +50,25 @@ class PassTrace:
     spray: dict[str, np.ndarray]          # side -> spray bit mask per plant step
     litres_plant: float                   # what the nozzles really gave (l)
     detail: dict[str, np.ndarray] = field(default_factory=dict)
+    # litres per plant step, side (0 left, 1 right) and section: (steps, 2, sections); only if asked
+    section_litres: np.ndarray | None = None
+
+
+def section_litres_of_step(plant: SprayerPlant) -> list[float]:
+    """Litres each section's nozzles gave in the plant's last step, left 1..N then right 1..N,
+    from the pressure in its pipe by the plant's nozzle law. The plant sums the same law into
+    total_flow_lps; a plant whose law changed without this is refused here, not silently
+    mismeasured."""
+    p = plant.params
+    q_ref = p.nozzle_flow_lps * p.nozzles_per_section
+    dt = plant.step_s
+    out = [q_ref * math.sqrt(pb / p.nozzle_ref_pressure_bar) * dt if pb > p.check_valve_bar else 0.0
+           for pb in plant.pipe_bar]
+    if abs(sum(out) - plant.total_flow_lps * dt) > 1e-9 * max(1.0, plant.total_flow_lps * dt):
+        raise RuntimeError(f"section litres {sum(out):.9f} l != the plant's total flow "
+                           f"{plant.total_flow_lps * dt:.9f} l in a step: the plant's nozzle law is not "
+                           "the one section_litres_of_step assumes")
+    return out
 
 
 class LabRig:
@@ -122,10 +141,12 @@ class LabRig:
         self._drive(round(seconds / self.tick_s), None, math.inf, False)
 
     def run_pass(self, course: Course, rng: random.Random, *, wait_spray_stop: bool = True,
-                 detail: bool = False, hook=None) -> PassTrace:
+                 detail: bool = False, hook=None, section_litres: bool = False) -> PassTrace:
         """Drive the course from x = 0 to its end (and on until the spray stops, if asked).
         hook(plant), when given, runs before every PLC scan: the place for whatever else
-        talks to the PLC meanwhile (a gateway writing LiDAR setpoints over Modbus)."""
+        talks to the PLC meanwhile (a gateway writing LiDAR setpoints over Modbus).
+        section_litres: also record what each section's nozzles gave in every step
+        (the as-applied record; costs about a third more time per pass)."""
         # the PLC must see every target for at least one scan
         validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
         plant = self.plant
@@ -133,6 +154,8 @@ class LabRig:
         rec: dict[str, list] = {"t": [], "x": [], "left": [], "right": [], "litres": [0.0]}
         if detail:
             rec.update(optical_left=[], valve_cmd_left=[], valve_open_left=[], pipe_bar_left=[])
+        if section_litres:
+            rec["section_litres"] = []
         limit = round((course.length_m / (self.params.speed_mps * 0.7) + MAX_RUN_ON_S) / self.tick_s)
         # when waiting for the spray to stop, first let the last sensor report reach the
         # nozzles (the PLC may still hold a valve command for it); else stop at the course end
@@ -145,7 +168,9 @@ class LabRig:
                           "right": np.array(rec["right"], dtype=np.int64)},
                          rec["litres"][0],
                          {k: np.array(v) for k, v in rec.items()
-                          if k not in ("t", "x", "left", "right", "litres")})
+                          if k not in ("t", "x", "left", "right", "litres", "section_litres")},
+                         np.array(rec["section_litres"]).reshape(-1, 2, self.params.sections)
+                         if section_litres else None)
 
     def _drive(self, max_ticks: int, record: dict | None, end_x: float, wait_spray_stop: bool,
                hook=None) -> None:
@@ -156,6 +181,7 @@ class LabRig:
         sub = self._substeps
         gnss_every = max(1, round(self.params.gnss_period_s / self.tick_s))
         detail = record is not None and "optical_left" in record
+        per_section = record.get("section_litres") if record is not None else None
         n_sec = self.params.sections
         if record is not None:
             rt, rx, rl, rr, litres = record["t"], record["x"], record["left"], record["right"], record["litres"]
@@ -170,6 +196,8 @@ class LabRig:
                     rl.append(plant.spray_left)
                     rr.append(plant.spray_right)
                     litres[0] += plant.total_flow_lps * plant.step_s
+                    if per_section is not None:
+                        per_section.append(section_litres_of_step(plant))
                     if detail:
                         record["optical_left"].append(inp.optical_left)
                         record["valve_cmd_left"].append(sum(int(c) << k for k, c in enumerate(cmds[:n_sec])))

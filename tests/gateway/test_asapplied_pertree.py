@@ -33,6 +33,7 @@ def test_each_step_goes_to_the_tree_of_its_side_and_section():
     # everything else was off target; nothing is lost or counted twice
     np.testing.assert_allclose(d.off_target_l, [8 - 2.0, litres[:, 1].sum() - 1.4])
     assert d.litres.sum() + d.off_target_l.sum() == pytest.approx(d.total_l)
+    assert d.l_per_m3_overall() == pytest.approx((1.1 + 2.0 + 0.3) / 6.0)
     np.testing.assert_allclose(d.t_center_s, [0.6, 0.3, 0.2])
 
 
