@@ -1,0 +1,119 @@
+"""The gateway's map feed: SENSOR mode with source MAP. Every GNSS pose becomes the
+per-section canopy geometry ahead of the nozzles (lookup.py), written to the PLC with
+the speed and a heartbeat, as the LiDAR feed writes a scan's.
+
+A stale or absent pose writes nothing: the heartbeat stops, and the PLC falls back to
+its optical sensors within its heartbeat timeout, exactly as when the LiDAR is lost.
+
+What it writes is chosen from the exchange map, so that the same feed serves the
+program on main and the dose program: where the PLC declares per-section geometry
+registers (GEOMETRY_REGISTER, m2) they get the cross-sections; otherwise today's
+LiDAR setpoints (presence mask and rate %, the rate law of gateway/setpoints.py:
+depth / full_depth_m, at least min_rate_pct). The source code is SOURCE_MAP where
+the program declares it, else SOURCE_AUTO (today's LiDAR path, fed by this feed).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from gateway.lidar_feed import Writer
+from gateway.plc.exchange_map import ExchangeMap
+from gateway.setpoints import Boom
+from gateway.spraymap.lookup import TreeMap, section_geometry
+
+GEOMETRY_REGISTER = "lidar_area_{side}_{k}"   # the dose work's per-section cross-section (m2)
+SIDES = ("left", "right")
+MIN_DEPTH_M = 0.01                             # a band with less canopy than this is not sprayed
+
+Encoder = Callable[[np.ndarray], dict[str, float]]
+
+
+@dataclass(frozen=True)
+class Pose:
+    t_s: float               # when the fix was taken (the clock `now_s` is read on)
+    east_m: float            # GNSS antenna, UTM of the tree map
+    north_m: float
+    heading_deg: float       # grid bearing of travel
+
+
+def rates_encoder(boom: Boom) -> Encoder:
+    """Today's registers: presence mask per side and rate % per section."""
+    def encode(area: np.ndarray) -> dict[str, float]:
+        depth = area / boom.pitch_m
+        out: dict[str, float] = {}
+        for s, side in enumerate(SIDES):
+            present = depth[s] >= MIN_DEPTH_M
+            rate = np.clip(100.0 * depth[s] / boom.full_depth_m, boom.min_rate_pct, 100.0)
+            out[f"lidar_mask_{side}"] = int(sum(1 << k for k in range(boom.sections) if present[k]))
+            for k in range(boom.sections):
+                out[f"lidar_rate_{side}_{k + 1}"] = float(round(rate[k], 1)) if present[k] else 0.0
+        return out
+    return encode
+
+
+def geometry_encoder(boom: Boom) -> Encoder:
+    """The dose program's registers: the cross-section itself, and the mask beside it."""
+    def encode(area: np.ndarray) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for s, side in enumerate(SIDES):
+            present = area[s] / boom.pitch_m >= MIN_DEPTH_M
+            out[f"lidar_mask_{side}"] = int(sum(1 << k for k in range(boom.sections) if present[k]))
+            for k in range(boom.sections):
+                out[GEOMETRY_REGISTER.format(side=side, k=k + 1)] = float(area[s, k]) if present[k] else 0.0
+        return out
+    return encode
+
+
+def encoder_for(xmap: ExchangeMap, boom: Boom) -> Encoder:
+    names = [GEOMETRY_REGISTER.format(side=s, k=k) for s in SIDES for k in range(1, boom.sections + 1)]
+    return geometry_encoder(boom) if all(n in xmap.entries for n in names) else rates_encoder(boom)
+
+
+def map_source_code(xmap: ExchangeMap) -> int:
+    return xmap.source_codes.get("SOURCE_MAP", xmap.source_codes["SOURCE_AUTO"])
+
+
+class MapFeed:
+    def __init__(self, writer: Writer, tree_map: TreeMap, xmap: ExchangeMap, boom: Boom = Boom(), *,
+                 lookahead_m: float = 1.0, antenna_ahead_m: float = 0.0, max_fix_age_s: float = 0.3,
+                 reach_m: float = 3.0):
+        if not (math.isfinite(lookahead_m) and lookahead_m >= 0):
+            raise ValueError(f"lookahead_m must be a distance >= 0 m, got {lookahead_m}")
+        if not (math.isfinite(max_fix_age_s) and max_fix_age_s > 0):
+            raise ValueError(f"max_fix_age_s must be > 0 s, got {max_fix_age_s}")
+        self.writer, self.tree_map, self.boom = writer, tree_map, boom
+        self.lookahead_m, self.antenna_ahead_m = lookahead_m, antenna_ahead_m
+        self.max_fix_age_s, self.reach_m = max_fix_age_s, reach_m
+        self.encode = encoder_for(xmap, boom)
+        self.heartbeat = 0
+        self.pushed = 0
+        self.skipped_stale = 0
+        self.configured = False
+
+    def reconfigure(self) -> None:
+        """Write the look-ahead again with the next pose (after the PLC link came back)."""
+        self.configured = False
+
+    def push(self, pose: Pose | None, speed_mps: float, now_s: float) -> np.ndarray | None:
+        """One pose: the geometry written with the speed and a new heartbeat; None (nothing
+        written) when the pose is absent or older than max_fix_age_s."""
+        if pose is None or not (now_s - pose.t_s <= self.max_fix_age_s):
+            self.skipped_stale += 1
+            return None
+        area = section_geometry(self.tree_map, pose.east_m, pose.north_m, pose.heading_deg, self.boom,
+                                lookahead_m=self.lookahead_m, antenna_ahead_m=self.antenna_ahead_m,
+                                reach_m=self.reach_m)[0]
+        values = self.encode(area)
+        self.heartbeat = (self.heartbeat + 1) & 0xFFFF
+        values["cmd_speed_mps"] = speed_mps if math.isfinite(speed_mps) and speed_mps >= 0 else 0.0
+        values["gw_heartbeat"] = self.heartbeat
+        if not self.configured:
+            values["cfg_lidar_ahead_m"] = self.lookahead_m
+        self.writer.write(values)
+        self.configured = True
+        self.pushed += 1
+        return area
