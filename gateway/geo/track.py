@@ -200,3 +200,12 @@ class LiveTrack:
     @property
     def distance_m(self) -> float:
         return self.odometer.distance_m
+
+    def pose(self, min_speed_mps: float = 0.2) -> tuple[float, float, float] | None:
+        """The filtered (east, north, grid heading deg) at the last fix, in this track's UTM
+        frame; None before the first fix or below min_speed_mps, where no heading is known."""
+        odo = self.odometer
+        if odo.t is None or odo.speed_mps < min_speed_mps:
+            return None
+        east, north, ve, vn = (float(v) for v in odo.x[:4])
+        return east, north, math.degrees(math.atan2(ve, vn)) % 360.0
