@@ -1,6 +1,7 @@
-"""Spraying by map live: GNSS fixes (NMEA) into the same odometry filter the LiDAR
-path uses for its speed (LiveTrack), and its pose into the map feed at a steady
-rate. No fresh fix (or standing still, no heading) means no pose: the feed writes
+"""Spraying by map live: two threads, as gateway/live.py has them. The GNSS one reads
+NMEA as it comes and feeds every fix to the same odometry filter the LiDAR path uses
+for its speed (LiveTrack); the feed one writes the geometry at the filter's pose at
+a steady rate. No fresh fix (or standing still, no heading) means no pose: the feed writes
 nothing and the PLC falls back to its optical sensors, as when the LiDAR is lost.
 A lost PLC link skips writes (counted) until it is back."""
 from __future__ import annotations
@@ -38,8 +39,9 @@ class MapSensors:
                             antenna_ahead_m=antenna_ahead_m)
         self.track = LiveTrack()
         self.counts = MapCounts()
+        self._track_lock = threading.Lock()
         self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._threads: list[threading.Thread] = []
 
     def _note(self, message: str) -> None:
         self.counts.errors = (self.counts.errors + [message])[-20:]
@@ -48,21 +50,28 @@ class MapSensors:
         """The filter's pose while the receiver's fix is fresh (its own max_age_s)."""
         if self.gnss.current_fix() is None:
             return None
-        p = self.track.pose()
+        with self._track_lock:
+            p = self.track.pose()
         return None if p is None else Pose(now_s, *p)
 
+    def _gnss_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                fixes = self.gnss.poll()
+            except ConnectionError as exc:
+                self._note(str(exc))
+                self._stop.wait(1.0)
+                continue
+            with self._track_lock:
+                for f in fixes:
+                    self.track.push(f)
+            self.counts.gnss_fixes += len(fixes)
+
     def step(self, now_s: float) -> None:
-        """One cycle: take the fixes that arrived, write the geometry at the filtered pose."""
-        try:
-            fixes = self.gnss.poll()
-        except ConnectionError as exc:
-            self._note(str(exc))
-            fixes = []
-        for f in fixes:
-            self.track.push(f)
-        self.counts.gnss_fixes += len(fixes)
+        """One write: the geometry at the filtered pose, or nothing without one."""
         pose = self.pose(now_s)
-        speed = self.track.speed_mps if pose is not None else 0.0
+        with self._track_lock:
+            speed = self.track.speed_mps if pose is not None else 0.0
         try:
             written = self.feed.push(pose, speed if math.isfinite(speed) else 0.0, now_s)
         except Exception as exc:  # the PLC link is down or busy: the PLC falls back to optical
@@ -75,19 +84,21 @@ class MapSensors:
         else:
             self.counts.written += 1
 
-    def _loop(self) -> None:
+    def _feed_loop(self) -> None:
         while not self._stop.is_set():
             t0 = time.monotonic()
             self.step(t0)
             self._stop.wait(max(0.0, PUSH_PERIOD_S - (time.monotonic() - t0)))
 
     def start(self) -> "MapSensors":
-        self._thread = threading.Thread(target=self._loop, name="gateway-map-feed", daemon=True)
-        self._thread.start()
+        for loop in (self._gnss_loop, self._feed_loop):
+            t = threading.Thread(target=loop, name=f"gateway-map-{loop.__name__}", daemon=True)
+            t.start()
+            self._threads.append(t)
         return self
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(3)
+        for t in self._threads:
+            t.join(3)
         self.gnss.close()

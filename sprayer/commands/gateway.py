@@ -1,7 +1,9 @@
 """`sprayer gateway --plc HOST:PORT --lidar HOST[:PORT] [--gnss URL]`: the gateway
 on the sprayer. One PLC link (Modbus TCP) for everything: the HMI's API and
 pages, the flow log into the logbook, and the live LiDAR section setpoints
-with the GNSS speed and the heartbeat the PLC watches. Accounts, TLS and
+with the GNSS speed and the heartbeat the PLC watches. With `--map TREES.csv`
+instead of `--lidar` (and `--gnss`): the section geometry from a survey's tree
+map at the GNSS pose (spraying by map, gateway/spraymap/). Accounts, TLS and
 exposure beyond loopback as `sprayer hmi` (sprayer/commands/hmi.py)."""
 from __future__ import annotations
 
@@ -18,14 +20,24 @@ def _cmd(args) -> int:
     from gateway.live import LiveSensors
     from gateway.plc.link import ModbusLink
     from gateway.service import GatewayService
+    from gateway.spraymap.live import MapSensors
+    from gateway.spraymap.lookup import tree_map_from_table
     from sprayer.commands.hmi import access_kwargs, first_account
     from sprayer.hostport import host_port
     try:
         access, notes = access_kwargs(args)
         plc_host, plc_port = host_port(args.plc, 502, "--plc")
-        lidar_host, lidar_port = host_port(args.lidar, DEFAULT_PORT, "--lidar")
         if args.lidar_ahead < 0:
             raise ValueError(f"--lidar-ahead {args.lidar_ahead}: a distance >= 0 m")
+        if args.map:
+            if not args.gnss:
+                raise ValueError("--map needs --gnss: the map is looked up at the receiver's position")
+            try:
+                tree_map = tree_map_from_table(Path(args.map).read_text(encoding="utf-8"), where=args.map)
+            except OSError as exc:
+                raise ValueError(f"--map {args.map}: {exc.strerror}") from exc
+        else:
+            lidar_host, lidar_port = host_port(args.lidar, DEFAULT_PORT, "--lidar")
         gnss = NmeaSerialSource(args.gnss, baudrate=args.baud) if args.gnss else None
     except (ValueError, ConnectionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -40,8 +52,13 @@ def _cmd(args) -> int:
     except (OSError, ValueError, AccountError) as exc:
         print(f"error: cannot serve the HMI on {args.bind}:{args.port}: {exc}", file=sys.stderr)
         return 1
-    live = LiveSensors(service, UstLidar(lidar_host, lidar_port), gnss, lidar_ahead_m=args.lidar_ahead).start()
-    print(f"gateway: PLC {plc_host}:{plc_port}, LiDAR {lidar_host}:{lidar_port}, GNSS {args.gnss or 'none'}; "
+    if args.map:
+        live = MapSensors(service, tree_map, gnss, service.exchange, lookahead_m=args.lidar_ahead).start()
+        sensor = f"map {args.map} ({tree_map.east_m.size} trees)"
+    else:
+        live = LiveSensors(service, UstLidar(lidar_host, lidar_port), gnss, lidar_ahead_m=args.lidar_ahead).start()
+        sensor = f"LiDAR {lidar_host}:{lidar_port}"
+    print(f"gateway: PLC {plc_host}:{plc_port}, {sensor}, GNSS {args.gnss or 'none'}; "
           f"HMI {service.url}", flush=True)
     for line in notes:
         print(line, flush=True)
@@ -55,7 +72,8 @@ def _cmd(args) -> int:
         live.stop()
         service.stop()
     c = live.counts
-    print(f"scans {c.scans}, written {c.written}, skipped (no PLC link) {c.skipped_no_link}, GNSS fixes "
+    read = f"no pose {c.no_pose}" if args.map else f"scans {c.scans}"
+    print(f"{read}, written {c.written}, skipped (no PLC link) {c.skipped_no_link}, GNSS fixes "
           f"{c.gnss_fixes}" + (f"; last problem: {c.errors[-1]}" if c.errors else ""))
     return 0
 
@@ -65,12 +83,17 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("gateway", help="the gateway on the sprayer: LiDAR + GNSS -> PLC setpoints, "
                                               "flow log, HMI")
     p.add_argument("--plc", required=True, metavar="HOST:PORT", help="the PLC's Modbus TCP server")
-    p.add_argument("--lidar", required=True, metavar="HOST[:PORT]", help="the UST-10LX (SCIP 2.0, port 10940)")
+    sensor = p.add_mutually_exclusive_group(required=True)
+    sensor.add_argument("--lidar", metavar="HOST[:PORT]", help="the UST-10LX (SCIP 2.0, port 10940)")
+    sensor.add_argument("--map", metavar="TREES.csv",
+                        help="spray by map instead: a survey's trees.csv, looked up at the GNSS pose "
+                             "(needs --gnss; the geometry is sent --lidar-ahead m ahead of the nozzles)")
     p.add_argument("--gnss", default=None, metavar="URL",
                    help="the GNSS receiver: a serial port (/dev/ttyACM0) or a pyserial URL (socket://host:port)")
     p.add_argument("--baud", type=int, default=38400, help="GNSS serial baud rate (default 38400)")
     p.add_argument("--lidar-ahead", type=float, default=1.0,
-                   help="LiDAR ahead of the nozzles along travel, m (default 1.0)")
+                   help="LiDAR (or, with --map, the looked-up point) ahead of the nozzles along travel, "
+                        "m (default 1.0)")
     add_access_options(p, "out/gateway")
     p.add_argument("--logbook", default="out/gateway/logbook.sqlite", help="SQLite logbook")
     p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: Ctrl-C)")

@@ -30,7 +30,7 @@ def field():
     plc.canopy = (False, False)                          # the optical sensors see nothing
     link = ModbusLink(port=plc.port)
     link.write({"cmd_mode": link.exchange.modes()["sensor"], "cmd_source": link.exchange.sources()["auto"]})
-    server = TcpNmeaServer(epochs)
+    server = TcpNmeaServer(epochs, speedup=1.0)               # at the receiver's own pace
     gnss = NmeaSerialSource(server.url)
     server.start()
     live = MapSensors(link, tmap, gnss, link.exchange, lookahead_m=0.5).start()
@@ -55,3 +55,44 @@ def test_the_map_opens_the_right_sections_and_falls_back_when_the_receiver_goes_
     assert wait_for(lambda: not plc.get("st_status") & bits["STS_SOURCE_LIDAR"], timeout=5.0), live.counts
     assert wait_for(lambda: not plc.get("do_sec_right_1"), timeout=1.0)   # optical sees no canopy
     assert live.counts.no_pose > 0 and live.counts.written > 10
+
+
+def test_gateway_command_sprays_by_map(tmp_path):
+    import subprocess
+    import sys
+    t = np.arange(0, 60, 0.1)
+    track = TrackSamples(t, LAT0 + t * SPEED / 111_000.0, np.full_like(t, LON0), np.full_like(t, SPEED))
+    e0, n0 = (float(v) for v in UtmFrame.for_position(LAT0, LON0).forward(LAT0, LON0))
+    (tmp_path / "trees.csv").write_text(
+        "side,index,placed,lat_deg,lon_deg,east_m,north_m,start_m,end_m,length_m,t_center_s,lateral_m,"
+        "height_m,volume_m3,volume_bottom_m3,volume_middle_m3,volume_top_m3,kind,note\n"
+        f"right,0,True,{LAT0},{LON0},{e0 + 2.0},{n0 + 40.0},0,90,90,30,2,2.0,70,30,40,0,tree,\n")
+    server = TcpNmeaServer(track_to_epochs(track)[0], speedup=1.0)
+    with SimulatedSprayer(drive_speed=False) as plc:
+        server.start()
+        try:
+            out = subprocess.run(
+                [sys.executable, "-m", "sprayer", "gateway", "--plc", f"127.0.0.1:{plc.port}",
+                 "--map", str(tmp_path / "trees.csv"), "--gnss", server.url, "--port", "0", "--seconds", "3",
+                 "--logbook", str(tmp_path / "book.sqlite")],
+                capture_output=True, text=True, timeout=40)
+        finally:
+            server.stop()
+        assert out.returncode == 0, out.stderr
+        assert "map " in out.stdout and "(1 trees)" in out.stdout
+        written = int(out.stdout.split("written ")[1].split(",")[0])
+        assert written > 20 and plc.get("gw_heartbeat") > 0, out.stdout
+        assert plc.get("lidar_mask_right") == 0b111 and plc.get("lidar_mask_left") == 0
+
+
+def test_gateway_command_refuses_a_map_without_gnss_or_a_bad_map(tmp_path, capsys):
+    from sprayer.cli import main
+    (tmp_path / "trees.csv").write_text("side,index,placed,east_m\nright,0,True,abc\n")
+    assert main(["gateway", "--plc", "127.0.0.1:502", "--map", str(tmp_path / "trees.csv")]) == 2
+    assert "--map needs --gnss" in capsys.readouterr().err
+    assert main(["gateway", "--plc", "127.0.0.1:502", "--map", str(tmp_path / "trees.csv"),
+                 "--gnss", "socket://127.0.0.1:9"]) == 2
+    assert "placed tree 1 (right 0): east_m = 'abc' is not a number" in capsys.readouterr().err
+    assert main(["gateway", "--plc", "127.0.0.1:502", "--map", str(tmp_path / "none.csv"),
+                 "--gnss", "socket://127.0.0.1:9"]) == 2
+    assert "none.csv: No such file" in capsys.readouterr().err
