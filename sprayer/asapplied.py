@@ -14,6 +14,7 @@ from gateway.asapplied.maps import geojson, plot_map
 from gateway.asapplied.pertree import TreeDoses, TreeExtents, doses_per_tree, SprayOutput
 from gateway.asapplied.taskdata import AsAppliedPass, write_taskdata
 from sim_plc.orchard.track import LocalFrame, along_to_local
+from sim_plc.plant.course import Course
 
 FORMATS = ("geojson", "png", "isoxml")
 LOG_STEP_S = 0.1               # a task controller's usual 10 Hz time log
@@ -38,6 +39,20 @@ def truth_extents(truth: dict) -> tuple[TreeExtents, list[dict]]:
                       end_m=np.array([t["end_m"] for t in trees], float),
                       volume_m3=np.array([t["volume_m3"] for t in trees], float))
     return ext, trees
+
+
+def course_extents(course: Course, depth_m: float) -> TreeExtents:
+    """A lab course's targets as trees. A target is a band of canopy (x_start.. x_end,
+    z_low.. z_high) without a depth across the row, so its volume is that of a box
+    depth_m deep from its face to the tree's centre plane, doubled for the far half
+    (seed 000's V): length x height x 2 depth_m."""
+    if not depth_m > 0:
+        raise ValueError(f"course_extents depth_m = {depth_m}: must be > 0 m")
+    tg = course.targets
+    return TreeExtents(side=np.array([1 if t.side == "right" else 0 for t in tg], dtype=int),
+                       start_m=np.array([t.x_start for t in tg], float),
+                       end_m=np.array([t.x_end for t in tg], float),
+                       volume_m3=np.array([t.length * (t.z_high - t.z_low) * 2.0 * depth_m for t in tg], float))
 
 
 def interval_rates(t_s: np.ndarray, litres: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
