@@ -23,7 +23,7 @@ import numpy as np
 from gateway.lidar_feed import Writer
 from gateway.plc.exchange_map import ExchangeMap
 from gateway.setpoints import Boom
-from gateway.spraymap.lookup import TreeMap, section_geometry
+from gateway.spraymap.lookup import MapLookup, TreeMap
 
 GEOMETRY_REGISTER = "lidar_area_{side}_{k}"   # the dose work's per-section cross-section (m2)
 SIDES = ("left", "right")
@@ -85,9 +85,10 @@ class MapFeed:
             raise ValueError(f"lookahead_m must be a distance >= 0 m, got {lookahead_m}")
         if not (math.isfinite(max_fix_age_s) and max_fix_age_s > 0):
             raise ValueError(f"max_fix_age_s must be > 0 s, got {max_fix_age_s}")
-        self.writer, self.tree_map, self.boom = writer, tree_map, boom
+        self.writer, self.boom = writer, boom
+        self.lookup = MapLookup(tree_map, boom, reach_m)
         self.lookahead_m, self.antenna_ahead_m = lookahead_m, antenna_ahead_m
-        self.max_fix_age_s, self.reach_m = max_fix_age_s, reach_m
+        self.max_fix_age_s = max_fix_age_s
         self.encode = encoder_for(xmap, boom)
         self.heartbeat = 0
         self.pushed = 0
@@ -104,9 +105,8 @@ class MapFeed:
         if pose is None or not (now_s - pose.t_s <= self.max_fix_age_s):
             self.skipped_stale += 1
             return None
-        area = section_geometry(self.tree_map, pose.east_m, pose.north_m, pose.heading_deg, self.boom,
-                                lookahead_m=self.lookahead_m, antenna_ahead_m=self.antenna_ahead_m,
-                                reach_m=self.reach_m)[0]
+        area = self.lookup.at(pose.east_m, pose.north_m, pose.heading_deg, lookahead_m=self.lookahead_m,
+                              antenna_ahead_m=self.antenna_ahead_m)
         values = self.encode(area)
         self.heartbeat = (self.heartbeat + 1) & 0xFFFF
         values["cmd_speed_mps"] = speed_mps if math.isfinite(speed_mps) and speed_mps >= 0 else 0.0

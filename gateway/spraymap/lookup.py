@@ -91,30 +91,69 @@ def band_overlaps(spans: np.ndarray, boom: Boom) -> np.ndarray:
     return np.clip(hi - lo, 0.0, None)
 
 
+def band_areas(tmap: TreeMap, boom: Boom) -> np.ndarray:
+    """(m, sections): each tree's band cross-sections (m2) at the mean depth of its sections,
+    before the along-row profile; computed once per map."""
+    depth, spans = section_depths(tmap)
+    return np.einsum("mj,mjk->mk", depth, band_overlaps(spans, boom))
+
+
+def _geometry(tmap: TreeMap, areas: np.ndarray, idx: np.ndarray, e: np.ndarray, n: np.ndarray, hd: np.ndarray,
+              shift_m: float, reach_m: float) -> np.ndarray:
+    """The cross-sections at poses (e, n, hd) from trees idx, shift_m ahead along travel."""
+    b = np.deg2rad(hd)[:, None]
+    fe, fn = np.sin(b), np.cos(b)                      # forward
+    de, dn = tmap.east_m[idx][None, :] - e[:, None], tmap.north_m[idx][None, :] - n[:, None]
+    along = de * fe + dn * fn - shift_m                # tree centre ahead of the point asked
+    lateral = de * fn - dn * fe                        # > 0: right of travel
+    u = 2.0 * along / tmap.length_m[idx][None, :]
+    profile = np.where(np.abs(u) < 1.0, (4.0 / np.pi) * np.sqrt(np.clip(1.0 - u * u, 0.0, None)), 0.0)
+    near = (np.abs(lateral) <= reach_m) & (lateral != 0.0)
+    out = np.zeros((e.size, 2, areas.shape[1]))
+    for side, on_side in ((0, lateral < 0), (1, lateral > 0)):
+        out[:, side, :] = (profile * (near & on_side)) @ areas[idx]
+    return out
+
+
+def _check(lookahead_m: float, *arrays: np.ndarray) -> None:
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        raise ValueError("section_geometry: position and heading must be finite")
+    if not (math.isfinite(lookahead_m) and lookahead_m >= 0):
+        raise ValueError(f"section_geometry: lookahead_m = {lookahead_m}: must be a distance >= 0 m")
+
+
 def section_geometry(tmap: TreeMap, east_m, north_m, heading_deg, boom: Boom = Boom(), *,
                      lookahead_m: float = 0.0, antenna_ahead_m: float = 0.0, reach_m: float = 3.0) -> np.ndarray:
     """Canopy cross-section (m2) per position, side (0 left, 1 right) and boom band: shape (n, 2, sections).
 
     heading_deg: grid bearing of travel, clockwise from grid north. Trees farther than
     reach_m to either side (the next rows) are not sprayed from this alley."""
-    e, n, hd = (np.atleast_1d(np.asarray(v, float)) for v in (east_m, north_m, heading_deg))
-    e, n, hd = np.broadcast_arrays(e, n, hd)
-    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(n)) and np.all(np.isfinite(hd))):
-        raise ValueError("section_geometry: position and heading must be finite")
-    if not (math.isfinite(lookahead_m) and lookahead_m >= 0):
-        raise ValueError(f"section_geometry: lookahead_m = {lookahead_m}: must be a distance >= 0 m")
-    b = np.deg2rad(hd)[:, None]
-    fe, fn = np.sin(b), np.cos(b)                      # forward
-    de, dn = tmap.east_m[None, :] - e[:, None], tmap.north_m[None, :] - n[:, None]
-    along = de * fe + dn * fn - (lookahead_m - antenna_ahead_m)   # tree centre ahead of the point asked
-    lateral = de * fn - dn * fe                        # > 0: right of travel
-    u = 2.0 * along / tmap.length_m[None, :]
-    profile = np.where(np.abs(u) < 1.0, (4.0 / np.pi) * np.sqrt(np.clip(1.0 - u * u, 0.0, None)), 0.0)
-    near = (np.abs(lateral) <= reach_m) & (lateral != 0.0)
-    depth, spans = section_depths(tmap)
-    per_tree = np.einsum("mj,mjk->mk", depth, band_overlaps(spans, boom))      # (m, sections) m2 at the peak mean
-    out = np.zeros((e.size, 2, boom.sections))
-    for side, on_side in ((0, lateral < 0), (1, lateral > 0)):
-        w = profile * (near & on_side)
-        out[:, side, :] = w @ per_tree
-    return out
+    e, n, hd = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, float)) for v in (east_m, north_m, heading_deg)))
+    _check(lookahead_m, e, n, hd)
+    return _geometry(tmap, band_areas(tmap, boom), np.arange(tmap.east_m.size), e, n, hd,
+                     lookahead_m - antenna_ahead_m, reach_m)
+
+
+class MapLookup:
+    """section_geometry for one pose at a time on a large map: the band areas computed
+    once, and only the trees within reach of the point asked (a k-d tree) evaluated."""
+
+    def __init__(self, tmap: TreeMap, boom: Boom = Boom(), reach_m: float = 3.0):
+        from scipy.spatial import cKDTree
+        self.tmap, self.boom, self.reach_m = tmap, boom, reach_m
+        self.areas = band_areas(tmap, boom)
+        self._kd = cKDTree(np.column_stack([tmap.east_m, tmap.north_m])) if tmap.east_m.size else None
+        self._radius = math.hypot(reach_m, float(tmap.length_m.max()) / 2.0) if tmap.east_m.size else 0.0
+
+    def at(self, east_m: float, north_m: float, heading_deg: float, *, lookahead_m: float = 0.0,
+           antenna_ahead_m: float = 0.0) -> np.ndarray:
+        """(2, sections) cross-sections at one pose."""
+        e, n, hd = (np.array([float(v)]) for v in (east_m, north_m, heading_deg))
+        _check(lookahead_m, e, n, hd)
+        if self._kd is None:
+            return np.zeros((2, self.boom.sections))
+        shift = lookahead_m - antenna_ahead_m
+        b = math.radians(hd[0])
+        point = (e[0] + shift * math.sin(b), n[0] + shift * math.cos(b))
+        idx = np.array(self._kd.query_ball_point(point, self._radius), dtype=int)
+        return _geometry(self.tmap, self.areas, idx, e, n, hd, shift, self.reach_m)[0]

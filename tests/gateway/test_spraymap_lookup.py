@@ -89,3 +89,20 @@ def test_the_survey_table_is_read_and_a_bad_row_is_named():
 def test_a_tree_map_with_a_zero_length_tree_is_refused():
     with pytest.raises(ValueError, match=r"TreeMap.length_m: tree 0 has length 0.0 m"):
         TreeMap(np.zeros(1), np.zeros(1), np.zeros(1), np.ones(1), np.ones((1, 3)))
+
+
+def test_the_indexed_lookup_gives_what_the_full_one_gives_on_a_block():
+    from gateway.spraymap.lookup import MapLookup
+    rng = np.random.default_rng(7)
+    rows, per_row = 6, 40
+    k = np.arange(rows * per_row)
+    tmap = TreeMap(500_000.0 + (k // per_row) * 4.5 + rng.normal(0, 0.05, k.size),
+                   4_300_000.0 + (k % per_row) * 2.0, rng.uniform(1.0, 1.8, k.size), rng.uniform(2.5, 3.8, k.size),
+                   rng.uniform(0.1, 0.9, (k.size, 3)))
+    lookup = MapLookup(tmap)
+    for _ in range(200):
+        e = 500_000.0 + 2.25 + 4.5 * rng.integers(0, rows - 1) + rng.normal(0, 0.2)
+        n = 4_300_000.0 + rng.uniform(-2, 82)
+        hd = rng.choice([0.0, 180.0]) + rng.normal(0, 3)
+        full = section_geometry(tmap, e, n, hd, lookahead_m=1.0, antenna_ahead_m=0.3)[0]
+        np.testing.assert_allclose(lookup.at(e, n, hd, lookahead_m=1.0, antenna_ahead_m=0.3), full, atol=1e-12)
