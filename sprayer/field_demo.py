@@ -8,8 +8,11 @@ seed 000 does, then sprayed in closed loop as seed 001 does.
    PLC, with the plant model (valves, pipes, flowmeter) around it:
    CONVENTIONAL; SENSOR following the optical sensors; SENSOR following the
    gateway's LiDAR setpoints, written scan by scan over Modbus TCP while
-   the gateway reads the PLC's flow log into its SQLite logbook.
+   the gateway reads the PLC's flow log into its SQLite logbook; SENSOR by
+   map: the same geometry from step 2's tree map at the GNSS pose, no LiDAR.
    The litres come from the PLC's own flowmeter totalizer.
+4. What each tree received in each pass (the plant's nozzle output against the
+   simulated trees): the as-applied map (sprayer/asapplied.py).
 """
 from __future__ import annotations
 
@@ -26,10 +29,13 @@ from gateway.lidar_feed import LidarFeed
 from gateway.logbook import Logbook
 from gateway.plc.flowlog import FlowLogReader
 from gateway.plc.link import ModbusLink
+from gateway.spraymap.feed import MapFeed, Pose, map_source_code
+from gateway.spraymap.lookup import TreeMap, tree_map_from_table
 from gateway.survey import SurveyConfig, run_survey
 from gateway.survey.summary import summary_lines
 from sim_plc.lab.rig import LabRig, load_plc
 from sim_plc.modbus_server import ModbusPlcServer
+from sim_plc.orchard.track import LocalFrame, along_to_local
 from sim_plc.plant.course import Course, Target
 from sim_plc.plant.params import PlantParams
 from sprayer import asapplied as asapplied_record
@@ -68,21 +74,24 @@ def course_from_truth(truth: dict, run_length_m: float) -> Course:
 
 
 def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course: Course,
-               params: PlantParams, seed: int, logbook_path: Path | None = None) -> PassResult:
+               params: PlantParams, seed: int, logbook_path: Path | None = None,
+               tree_map: TreeMap | None = None) -> PassResult:
+    """source: None (conventional), 'optical', 'auto' (LiDAR) or 'map' (tree_map at the GNSS pose)."""
     plc = load_plc()
     rig = LabRig(plc, params, rng=random.Random(seed))
-    lidar = source == "auto"
+    lidar = source in ("auto", "map")
     # compensation: the delays a technician enters; the LiDAR path has no optical sensor latency
     open_s = params.nominal_start_delay_s() - (params.detect_latency_s if lidar else 0.0)
     close_s = params.nominal_stop_delay_s() - (params.detect_latency_s if lidar else 0.0)
     rig.configure(mode=mode, compensate=True, open_s=open_s, close_s=close_s)
-    rig.select_source(source or "optical")
+    rig.select_source("auto" if source == "map" else source or "optical")
     rng = random.Random(seed)
     with ModbusPlcServer(plc, port=0) as server:
         link = ModbusLink(port=server.port)
         log = read_npz(run_dir / "scans.npz")
         feed = LidarFeed(link, log.beams, log.angle_min, log.angle_increment,
-                         lidar_ahead_m=params.sensor_ahead_m) if lidar else None
+                         lidar_ahead_m=params.sensor_ahead_m) if source == "auto" else None
+        by_map = map_pass_poses(run_dir, tree_map, link, params, rng) if source == "map" else None
         reader = FlowLogReader(link)
         book = Logbook(logbook_path) if logbook_path else None
         counts = {"records": 0, "gaps": 0}
@@ -95,6 +104,8 @@ def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course:
                 while state["scan"] < len(log) and plant.x + params.sensor_ahead_m >= distance[state["scan"]]:
                     feed.push(log.ranges[state["scan"]], plant.speed_mps)
                     state["scan"] += 1
+            if by_map is not None:
+                by_map(plant, plc.time_s)
             if plc.time_s >= state["next_poll"]:
                 state["next_poll"] = plc.time_s + LOG_STEP_S
                 records, gaps = reader.step()
@@ -115,6 +126,30 @@ def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course:
     left, right = delta["conv_left"] + delta["sensor_left"], delta["conv_right"] + delta["sensor_right"]
     return PassResult(label, left + right, left, right, trace.litres_plant, counts["records"], counts["gaps"],
                       trace.x, trace.spray, trace.t, trace.section_litres)
+
+
+MAP_PUSH_S = 0.025           # the map feed's rate, as the LiDAR's scans
+
+
+def map_pass_poses(run_dir: Path, tree_map: TreeMap, link, params: PlantParams, rng: random.Random):
+    """The gateway's map feed in the loop: the nozzles' position along the run as an RTK
+    receiver over them reports it (2 cm of noise), in the survey's UTM, every MAP_PUSH_S."""
+    meta = json.loads((run_dir / "run.json").read_text())["local_frame"]
+    frame = LocalFrame(meta["origin_lat_deg"], meta["origin_lon_deg"])
+    bearing = float(meta["bearing_deg"])
+    feed = MapFeed(link, tree_map, link.exchange, lookahead_m=params.sensor_ahead_m)
+    link.write({"cmd_source": map_source_code(link.exchange)})
+    next_push = [0.0]
+
+    def push(plant, now_s: float) -> None:
+        if now_s < next_push[0]:
+            return
+        next_push[0] = now_s + MAP_PUSH_S
+        e, n = along_to_local(plant.x, 0.0, bearing)
+        pose = Pose(now_s, frame.e0 + float(e) + rng.gauss(0.0, 0.02), frame.n0 + float(n) + rng.gauss(0.0, 0.02),
+                    bearing)
+        feed.push(pose, plant.speed_mps, now_s)
+    return push
 
 
 def plot_passes(passes: list[PassResult], course: Course, path: Path, sections: int) -> None:
@@ -164,11 +199,13 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print,
     course = course_from_truth(truth, float(meta["track_length_m"]) + 1.0)
     progress("3/3 spraying the run in closed loop (soft PLC + plant + gateway over Modbus) ...")
     passes = []
+    tree_map = tree_map_from_table((out / "survey" / "trees.csv").read_text(), where=str(out / "survey/trees.csv"))
     for label, mode, source in (("conventional", "conventional", None),
                                 ("sensor, optical", "sensor", "optical"),
-                                ("sensor, LiDAR", "sensor", "auto")):
+                                ("sensor, LiDAR", "sensor", "auto"),
+                                ("sensor, map", "sensor", "map")):
         res = field_pass(label, mode, source, run_dir, course, params, seed=7,
-                         logbook_path=out / "logbook.sqlite" if source == "auto" else None)
+                         logbook_path=out / "logbook.sqlite" if source == "auto" else None, tree_map=tree_map)
         progress(f"    {label:16s} {res.litres:6.2f} l  (flow log: {res.log_records} records, {res.log_gaps} gaps)")
         passes.append(res)
     plot_passes(passes, course, out / "spray_passes.png", params.sections)

@@ -46,7 +46,7 @@ def test_each_tree_s_litres_come_from_the_nozzles_and_are_written_as_the_as_appl
     present = sum(t["present"] for t in truth["trees"])
     by_pass = {p["pass"]: p for p in summary["passes"]}
     for label, slug in (("conventional", "conventional"), ("sensor, optical", "sensor_optical"),
-                        ("sensor, LiDAR", "sensor_lidar")):
+                        ("sensor, LiDAR", "sensor_lidar"), ("sensor, map", "sensor_map")):
         folder = out / "asapplied" / slug
         doc = json.loads((folder / "trees.geojson").read_text())
         assert len(doc["features"]) == present
@@ -66,3 +66,14 @@ def test_each_tree_s_litres_come_from_the_nozzles_and_are_written_as_the_as_appl
     assert lidar["litres_off_target"] < 0.5 * conv["litres_off_target"]
     assert 0 < lidar["l_per_m3_canopy"] < conv["l_per_m3_canopy"]
     assert "litres per m3 of canopy" in (out / "summary.md").read_text()
+
+
+def test_the_survey_s_tree_map_sprays_the_run_as_the_lidar_does(demo):
+    _, summary = demo
+    by_pass = {p["pass"]: p for p in summary["passes"]}
+    lidar, by_map, conv = by_pass["sensor, LiDAR"], by_pass["sensor, map"], by_pass["conventional"]
+    assert by_map["litres_off_target"] < 0.5 * conv["litres_off_target"]
+    # today's rate law (duty = depth / 1 m) reads the LiDAR's depth at a band's outermost leaves, the
+    # map's as the band's mean depth that gives back the surveyed volume: the map sprays less, not nothing
+    assert 0.5 * lidar["litres"] < by_map["litres"] < lidar["litres"]
+    assert 0.5 * lidar["l_per_m3_canopy"] < by_map["l_per_m3_canopy"] < lidar["l_per_m3_canopy"]

@@ -57,6 +57,7 @@ def plot_map(east_m: np.ndarray, north_m: np.ndarray, doses: TreeDoses, path: Pa
     ax.set_title(f"{title}: {doses.litres.sum():.2f} l on {int(ok.sum())} trees, "
                  f"{doses.off_target_l.sum():.2f} l off target; size = litres", fontsize=9)
     ax.ticklabel_format(useOffset=False, style="plain")
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))     # UTM eastings are long labels
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
