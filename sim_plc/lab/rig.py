@@ -146,7 +146,7 @@ class LabRig:
         hook(plant), when given, runs before every PLC scan: the place for whatever else
         talks to the PLC meanwhile (a gateway writing LiDAR setpoints over Modbus).
         section_litres: also record what each section's nozzles gave in every step
-        (the as-applied record; costs about a third more time per pass)."""
+        (the as-applied record; a pass takes a fifth to a quarter longer)."""
         # the PLC must see every target for at least one scan
         validate_course(course, self.params.speed_mps * (1 + 3 * self.params.speed_noise_rel), self.tick_s)
         plant = self.plant
