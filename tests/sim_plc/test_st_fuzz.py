@@ -34,6 +34,7 @@ END_CONFIGURATION
 TOKENS = [" ", ";", ":=", "(", ")", "+", "-", "*", "/", " MOD ", " AND ", " NOT ", " IF ", " THEN ", " END_IF",
           " FOR ", " END_FOR", " VAR ", " END_VAR", "%MD7", "%IX0.1", "16#FFFF", "1.0E38", "T#5s", "'s'", "\n",
           "(*", "*)", "//", "#x", '"q"', "..", "[", "]", "ARRAY", "0", "-32768", "REAL#", "Q", "DT"]
+HANG_S = 60.0          # one input this slow is a loop in the front end, whatever the machine's load
 BUDGET = 300          # about 0.1 s each on an idle core: the seeded run stays short in CI
 
 
@@ -82,4 +83,5 @@ def test_mutated_programs_are_refused_or_run():
             ran += 1
         slowest = max(slowest, time.monotonic() - t0)
     assert refused + ran == BUDGET and refused > BUDGET // 3 and ran > BUDGET // 10
-    assert slowest < 10.0, f"one input took {slowest:.1f} s"
+    # a hang guard, not a speed check (about 0.1 s each on an idle core; 10 s was seen at load 11)
+    assert slowest < HANG_S, f"one input took {slowest:.1f} s: the checker or compiler hangs on it"
