@@ -216,12 +216,7 @@ class OpenPlcRuntime:
             (shutil.copytree if (pristine / name).is_dir() else shutil.copy2)(pristine / name, target)
         for stale in ("persistent.file", "mbconfig.cfg"):
             (web / stale).unlink(missing_ok=True)
-        # the hardware layer a hardware-in-the-loop run switched to psm goes back to blank_linux
-        core, scripts = web / "core", web / "scripts"
-        shutil.copy2(core / "hardware_layers" / "blank.cpp", core / "hardware_layer.cpp")
-        (scripts / "openplc_platform").write_text("linux\n")
-        (scripts / "openplc_driver").write_text("blank_linux\n")
-        shutil.copy2(core / "psm" / "main.original", core / "psm" / "main.py")
+        self._restore_hardware_layer()
         # the psm layer starts its script with ../.venv/bin/python3, where OpenPLC's installer puts the venv
         venv = web.parent / ".venv"
         if not venv.exists():
@@ -231,6 +226,16 @@ class OpenPlcRuntime:
                                ("Dnp3_port", "disabled"), ("snap7", "true"), ("Start_run_mode", "false"),
                                ("Pstorage_polling", "disabled")):
                 db.execute("UPDATE Settings SET Value = ? WHERE Key = ?", (value, key))
+
+    def _restore_hardware_layer(self) -> None:
+        """blank_linux and OpenPLC's own psm script again, as built: a hardware-in-the-loop run
+        switches the cached tree to psm (put back at start, and at stop for whoever reads the cache)."""
+        web = self.build.webserver
+        core, scripts = web / "core", web / "scripts"
+        shutil.copy2(core / "hardware_layers" / "blank.cpp", core / "hardware_layer.cpp")
+        (scripts / "openplc_platform").write_text("linux\n")
+        (scripts / "openplc_driver").write_text("blank_linux\n")
+        shutil.copy2(core / "psm" / "main.original", core / "psm" / "main.py")
 
     def set_login(self, user: str, password: str) -> None:
         """Replace the factory login (before start())."""
@@ -308,6 +313,7 @@ class OpenPlcRuntime:
                     continue
                 break
             self.proc = None
+            self._restore_hardware_layer()
         if self._lock is not None:
             self._lock.close()
             self._lock = None

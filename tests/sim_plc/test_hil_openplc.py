@@ -37,3 +37,5 @@ def test_a_pass_on_the_real_runtime_agrees_with_the_soft_plc(plc, tmp_path):
     assert 0.2 < row["plc_start_m"] < 0.8 and 0.4 < row["plc_stop_m"] < 1.2   # the lab's lags, not zero
     assert (out / "hil_lags.png").stat().st_size > 5000
     assert not plc.plc_running()                # the run stops the PLC it started
+    plc.stop()                                  # the cached tree is left as built, for the next user of the cache
+    assert (plc.build.webserver / "scripts" / "openplc_driver").read_text().strip() == "blank_linux"
