@@ -18,14 +18,19 @@ FUNCTION_BLOCK FB_Sprayer
     main_switch : BOOL;            (* operator's main spray switch *)
     estop_ok : BOOL;               (* emergency-stop chain healthy (NC): FALSE = stop *)
     mode_switch_sensor : BOOL;     (* hard-wired mode switch: TRUE = SENSOR *)
-    pressure_raw : UINT;           (* 4-20 mA = 0-10 bar, ADC counts *)
-    flow_raw : UINT;               (* 4-20 mA = 0-1000 l/h, ADC counts *)
-    optical_left_raw : UINT;       (* 0-10 V = 0-3 m canopy distance, ADC counts *)
-    optical_right_raw : UINT;
-    height_left_raw : UINT;        (* 0-10 V = 0-5 m canopy height, ADC counts *)
-    height_right_raw : UINT;
-    raw_at_20ma : REAL := 54612.5; (* ADC counts at 20 mA (16-bit over 0-24 mA) *)
-    raw_at_10v : REAL := 65535.0;  (* ADC counts at 10 V *)
+    pressure_raw : DINT;           (* 4-20 mA = 0-10 bar, channel counts *)
+    flow_raw : DINT;               (* 4-20 mA = 0-1000 l/h, channel counts *)
+    optical_left_raw : DINT;       (* 0-10 V = 0-3 m canopy distance, channel counts *)
+    optical_right_raw : DINT;
+    height_left_raw : DINT;        (* 0-10 V = 0-5 m canopy height, channel counts *)
+    height_right_raw : DINT;
+    (* the target's analog scaling, in counts (FB_Analog420, FB_AnalogVolt) *)
+    raw_at_4ma : REAL;
+    raw_at_20ma : REAL;
+    raw_420_fault_low : REAL;
+    raw_420_fault_high : REAL;
+    raw_at_10v : REAL;
+    raw_volt_fault_high : REAL;
     cmd_mode : INT;                (* HMI: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
     cmd_source : INT;              (* 0 AUTO (LiDAR when fresh), 1 OPTICAL only *)
     cmd_compensate : INT;          (* 1 = open/close early by the valve delays *)
@@ -148,12 +153,18 @@ FUNCTION_BLOCK FB_Sprayer
   clock();
   step_s := clock.dt_s;
   alarms := 0;
-  pressure_in(raw := pressure_raw, raw_at_20ma := raw_at_20ma, lo := 0.0, hi := PRESSURE_SPAN_BAR);
-  flow_in(raw := flow_raw, raw_at_20ma := raw_at_20ma, lo := 0.0, hi := FLOW_SPAN_LPH);
-  optical_left_in(raw := optical_left_raw, raw_at_10v := raw_at_10v, span := OPTICAL_SPAN_M, min_valid_v := OPTICAL_MIN_V);
-  optical_right_in(raw := optical_right_raw, raw_at_10v := raw_at_10v, span := OPTICAL_SPAN_M, min_valid_v := OPTICAL_MIN_V);
-  height_left_in(raw := height_left_raw, raw_at_10v := raw_at_10v, span := HEIGHT_SPAN_M, min_valid_v := 0.0);
-  height_right_in(raw := height_right_raw, raw_at_10v := raw_at_10v, span := HEIGHT_SPAN_M, min_valid_v := 0.0);
+  pressure_in(raw := pressure_raw, raw_at_4ma := raw_at_4ma, raw_at_20ma := raw_at_20ma,
+              raw_fault_low := raw_420_fault_low, raw_fault_high := raw_420_fault_high, lo := 0.0, hi := PRESSURE_SPAN_BAR);
+  flow_in(raw := flow_raw, raw_at_4ma := raw_at_4ma, raw_at_20ma := raw_at_20ma,
+          raw_fault_low := raw_420_fault_low, raw_fault_high := raw_420_fault_high, lo := 0.0, hi := FLOW_SPAN_LPH);
+  optical_left_in(raw := optical_left_raw, raw_at_10v := raw_at_10v, raw_fault_high := raw_volt_fault_high,
+                    span := OPTICAL_SPAN_M, min_valid_v := OPTICAL_MIN_V);
+  optical_right_in(raw := optical_right_raw, raw_at_10v := raw_at_10v, raw_fault_high := raw_volt_fault_high,
+                    span := OPTICAL_SPAN_M, min_valid_v := OPTICAL_MIN_V);
+  height_left_in(raw := height_left_raw, raw_at_10v := raw_at_10v, raw_fault_high := raw_volt_fault_high,
+                    span := HEIGHT_SPAN_M, min_valid_v := 0.0);
+  height_right_in(raw := height_right_raw, raw_at_10v := raw_at_10v, raw_fault_high := raw_volt_fault_high,
+                    span := HEIGHT_SPAN_M, min_valid_v := 0.0);
   pressure_bar := pressure_in.value;
   flow_lph := flow_in.value;
   IF pressure_in.fault THEN alarms := alarms OR ALM_PRESSURE_SENSOR; END_IF;

@@ -102,9 +102,15 @@ PROGRAM sprayer_main
   END_VAR
   VAR CONSTANT
     PROGRAM_VERSION : UINT := 16#0100;
-    BUILD_ID : UDINT := 16#2D521DDC;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
-    ADC_AT_20MA : REAL := 54612.5;        (* 16-bit current input, 0-24 mA range: room to see NE43 faults above 21 mA *)
-    ADC_AT_10V : REAL := 65535.0;         (* 16-bit voltage input, 0-10 V range *)
+    BUILD_ID : UDINT := 16#1310074A;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
+    (* the analog scaling of OpenPLC's 16-bit inputs, in counts; `sprayer plc build` writes
+       the S7-1200's for that target (sprayer/plcbuild/scl.py, S7_ANALOG_SCALING) *)
+    ADC_AT_4MA : REAL := 10922.5;         (* current input over 0-24 mA: 4 mA *)
+    ADC_AT_20MA : REAL := 54612.5;        (* 20 mA; room to see NE43 faults above 21 mA *)
+    ADC_420_FAULT_LOW : REAL := 9830.25;  (* 3.6 mA, NE43 *)
+    ADC_420_FAULT_HIGH : REAL := 57343.125; (* 21 mA, NE43 *)
+    ADC_AT_10V : REAL := 65535.0;         (* voltage input over 0-10 V: 10 V *)
+    ADC_VOLT_FAULT_HIGH : REAL := 65535.0; (* the whole 16-bit range is a reading *)
   END_VAR
   VAR
     sprayer : FB_Sprayer;
@@ -130,10 +136,12 @@ PROGRAM sprayer_main
   totals.sensor_right_l := tot_sensor_right_l;
 
   sprayer(main_switch := di_main_switch, estop_ok := di_estop_ok, mode_switch_sensor := di_mode_sensor,
-          pressure_raw := ai_pressure, flow_raw := ai_flow,
-          optical_left_raw := ai_optical_left, optical_right_raw := ai_optical_right,
-          height_left_raw := ai_height_left, height_right_raw := ai_height_right,
-          raw_at_20ma := ADC_AT_20MA, raw_at_10v := ADC_AT_10V,
+          pressure_raw := UINT_TO_DINT(ai_pressure), flow_raw := UINT_TO_DINT(ai_flow),
+          optical_left_raw := UINT_TO_DINT(ai_optical_left), optical_right_raw := UINT_TO_DINT(ai_optical_right),
+          height_left_raw := UINT_TO_DINT(ai_height_left), height_right_raw := UINT_TO_DINT(ai_height_right),
+          raw_at_4ma := ADC_AT_4MA, raw_at_20ma := ADC_AT_20MA,
+          raw_420_fault_low := ADC_420_FAULT_LOW, raw_420_fault_high := ADC_420_FAULT_HIGH,
+          raw_at_10v := ADC_AT_10V, raw_volt_fault_high := ADC_VOLT_FAULT_HIGH,
           cmd_mode := cmd_mode, cmd_source := cmd_source, cmd_compensate := cmd_compensate,
           gw_heartbeat := gw_heartbeat, speed_mps := cmd_speed_mps,
           lidar_mask_left := lidar_mask_left, lidar_mask_right := lidar_mask_right,

@@ -3,7 +3,8 @@ import math
 
 import pytest
 
-from rig import LIB, ma_raw, volt_raw
+from rig import LIB
+from scaling import TARGETS, Scaling
 from sim_plc.runtime import SoftPLC
 
 
@@ -27,23 +28,56 @@ END_CONFIGURATION
     return SoftPLC.from_files([*LIB, f])
 
 
-@pytest.mark.parametrize("ma, fault", [(3.5, True), (3.7, False), (4.0, False), (20.0, False), (20.9, False), (21.2, True)])
-def test_analog_4_20_ne43_fault_window(tmp_path, ma, fault):
-    plc = harness(tmp_path, "a : FB_Analog420; raw : UINT;", "a(raw := raw, lo := 0.0, hi := 10.0);")
-    plc.set("p0.raw", ma_raw(ma))
+def analog_420(tmp_path, s: Scaling) -> SoftPLC:
+    return harness(tmp_path, "a : FB_Analog420; raw : DINT;", f"a({s.call_420('raw', '0.0', '10.0')});")
+
+
+@pytest.mark.parametrize("s", TARGETS, ids=[s.target for s in TARGETS])
+def test_each_targets_fault_limits_are_ne43s(s):
+    assert s.ma(3.6) == round(s.fault_low_420) and s.ma(21.0) == round(s.fault_high_420)
+
+
+# (target, counts or mA, fault, value): the points a commissioning engineer checks, in counts
+# where the target has a code of its own (S7: 32767 overflow / wire break, -32768 underflow,
+# negative undershoot below 4 mA down to -4864 at 1.185 mA)
+CASES_420 = [("openplc", 4.0, False, 0.0), ("openplc", 12.0, False, 5.0), ("openplc", 20.0, False, 10.0),
+             ("openplc", 3.5, True, None), ("openplc", 3.7, False, 0.0), ("openplc", 20.9, False, 10.0),
+             ("openplc", 21.2, True, None), ("openplc", 24.0, True, None), ("openplc", "0", True, None),
+             ("s7-1200", 4.0, False, 0.0), ("s7-1200", 12.0, False, 5.0), ("s7-1200", 20.0, False, 10.0),
+             ("s7-1200", 3.7, False, 0.0), ("s7-1200", 3.5, True, None), ("s7-1200", 21.2, True, None),
+             ("s7-1200", "32511", True, None), ("s7-1200", "32767", True, None), ("s7-1200", "-32768", True, None),
+             ("s7-1200", "-4864", True, None), ("s7-1200", "-500", False, 0.0), ("s7-1200", "0", False, 0.0)]
+
+
+@pytest.mark.parametrize("target, reading, fault, value", CASES_420)
+def test_analog_4_20_scales_and_faults_with_each_targets_scaling(tmp_path, target, reading, fault, value):
+    s = next(s for s in TARGETS if s.target == target)
+    plc = analog_420(tmp_path, s)
+    raw = int(reading) if isinstance(reading, str) else s.ma(reading)
+    plc.set("p0.raw", raw)
     plc.scan(1)
-    assert bool(plc.get("p0.a.fault")) is fault
+    assert bool(plc.get("p0.a.fault")) is fault, raw
     if not fault:
-        assert math.isclose(plc.get("p0.a.value"), min(10.0, max(0.0, (ma - 4.0) / 16.0 * 10.0)), abs_tol=1e-3)
+        assert math.isclose(plc.get("p0.a.value"), value, abs_tol=1e-3)
+        ma = reading if not isinstance(reading, str) else 4.0 + 16.0 * (raw - s.at_4ma) / (s.at_20ma - s.at_4ma)
+        assert math.isclose(plc.get("p0.a.current_ma"), ma, abs_tol=1e-3)
 
 
-def test_analog_4_20_holds_last_good_value_on_fault(tmp_path):
-    plc = harness(tmp_path, "a : FB_Analog420; raw : UINT;", "a(raw := raw, lo := 0.0, hi := 10.0);")
-    plc.set("p0.raw", ma_raw(12.0))
+@pytest.mark.parametrize("s", TARGETS, ids=[s.target for s in TARGETS])
+def test_analog_4_20_holds_last_good_value_on_fault(tmp_path, s):
+    plc = analog_420(tmp_path, s)
+    plc.set("p0.raw", s.ma(12.0))
     plc.scan(1)
-    plc.set("p0.raw", 0)
+    plc.set("p0.raw", 32767 if s.target == "s7-1200" else 0)     # each target's wire break
     plc.scan(1)
     assert plc.get("p0.a.fault") and math.isclose(plc.get("p0.a.value"), 5.0, abs_tol=1e-3)
+
+
+def test_analog_4_20_without_a_scaling_is_a_fault_not_a_guess(tmp_path):
+    plc = harness(tmp_path, "a : FB_Analog420; raw : DINT;", "a(raw := raw, lo := 0.0, hi := 10.0);")
+    plc.set("p0.raw", 27648)
+    plc.scan(1)
+    assert plc.get("p0.a.fault")
 
 
 def test_lookahead_shifts_by_distance_not_time(tmp_path):
@@ -146,15 +180,28 @@ def test_totalizer_integrates_and_ignores_invalid_steps(tmp_path):
     assert math.isclose(plc.get("p0.tot"), 1.0, rel_tol=1e-6)
 
 
-def test_analog_volt_scales_and_flags_a_wire_break(tmp_path):
-    plc = harness(tmp_path, "a : FB_AnalogVolt; raw : UINT;",
-                  "a(raw := raw, span := 3.0, min_valid_v := 0.1);")
-    plc.set("p0.raw", volt_raw(5.0))
+@pytest.mark.parametrize("s", TARGETS, ids=[s.target for s in TARGETS])
+def test_analog_volt_scales_and_flags_a_wire_break(tmp_path, s):
+    plc = harness(tmp_path, "a : FB_AnalogVolt; raw : DINT; h : FB_AnalogVolt;",
+                  f"a({s.call_volt('raw')}, span := 3.0, min_valid_v := 0.1);\n"
+                  f"h({s.call_volt('raw')}, span := 5.0, min_valid_v := 0.0);")
+    plc.set("p0.raw", s.volts(5.0))
     plc.scan(1)
     assert math.isclose(plc.get("p0.a.value"), 1.5, abs_tol=1e-3) and not plc.get("p0.a.fault")
+    plc.set("p0.raw", s.volts(10.0))
+    plc.scan(1)
+    assert math.isclose(plc.get("p0.a.value"), 3.0, abs_tol=1e-3) and not plc.get("p0.a.fault")
     plc.set("p0.raw", 0)
     plc.scan(1)
-    assert plc.get("p0.a.fault")
+    assert plc.get("p0.a.fault") and not plc.get("p0.h.fault")      # 0 V: a break, or a true zero height
+    if s.target == "s7-1200":
+        for raw in (32767, -1, -32768):        # overflow and a negative reading: full span on neither
+            plc.set("p0.raw", raw)
+            plc.scan(1)
+            assert plc.get("p0.a.fault") and plc.get("p0.h.fault"), raw
+        plc.set("p0.raw", 32511)               # overshoot: a reading, clamped to the span
+        plc.scan(1)
+        assert not plc.get("p0.h.fault") and math.isclose(plc.get("p0.h.value"), 5.0, abs_tol=1e-3)
 
 
 def test_optical_presence_window_and_fault(tmp_path):

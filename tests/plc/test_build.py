@@ -86,15 +86,14 @@ def test_scl_sources_use_tia_spellings(out):
     code = lambda name: re.sub(r"//.*", "", (out / "s7-1200" / name).read_text())   # noqa: E731
     blocks, program = code("02_blocks.scl"), code("04_program.scl")
     assert "TIME_TO_REAL" not in blocks and "TIME_TO_DINT" in blocks   # MatIEC seconds -> TIA ms
-    assert re.search(r"#low_timer : TON_TIME|low_timer : TON_TIME;", blocks)
-    assert "#timer(IN := TRUE, PT := #LAP);" in blocks
+    assert "low_timer {InstructionName := 'TON_TIME'; LibVersion := '1.0'} : TON_TIME;" in blocks
+    assert "#lap_timer(IN := TRUE, PT := #LAP, Q => #lap_done, ET => #et);" in blocks
     assert 'FUNCTION "FC_HeightMask" : WORD' in blocks and "#FC_HeightMask := #mask;" in blocks
     assert "VAR_TEMP" in blocks                                           # FC locals have no static memory
     # callees come before callers
     assert blocks.index('FUNCTION_BLOCK "FB_LookAhead"') < blocks.index('FUNCTION_BLOCK "FB_Sprayer"')
     # located variables became S7 addresses; the S7 analog full scale replaced OpenPLC's
-    assert "WORD_TO_UINT(%IW64)" in program and '"EX_MD".cmd_speed_mps' in program and "%Q2.0 :=" in program
-    assert "ADC_AT_20MA : REAL := 27648.0" in program
+    assert '"EX_MD".cmd_speed_mps' in program and "%Q2.0 :=" in program
     # no local is left without its '#'
     for name in ("step_s", "enable", "want_left", "share_left"):
         assert re.search(rf"(?<![#.\w]){name}\b(?! :)", blocks) is None, name

@@ -9,6 +9,7 @@ import pytest
 
 from diffprog import Prog, random_trace
 from rig import LIB
+from scaling import TARGETS
 from sim_plc.matiec.differential import compare
 from sprayer.plcbuild.build import load_sources
 from sprayer.plcbuild.openplc import program_file
@@ -26,26 +27,39 @@ def ints(lo, hi):
     return lambda rng: rng.randint(lo, hi)
 
 
+# counts a target gives at its edges: S7 overflow / underflow / undershoot, both targets' 4, 20 mA, 10 V
+RAW_SPECIAL = (0, -1, 32767, -32768, -4864, -691, -692, 29376, 29377, 32511, 27648, 65535, 10922, 10923,
+               9830, 9831, 54612, 54613, 57343, 57344)
+
+
 def analog_420(p: Prog):
-    p.inp("raw", "UINT")
+    p.inp("raw", "DINT")
     p.inp("lo", "REAL", "0.0")
     p.inp("hi", "REAL", "10.0")
     p.locals.append("blk : FB_Analog420;")
-    p.body.append("blk(raw := raw, lo := lo, hi := hi);")
+    p.inp("s7", "BOOL")
+    openplc, s7 = TARGETS
+    p.body.append(f"IF s7 THEN\n    blk({s7.call_420('raw', 'lo', 'hi')});\n"
+                  f"  ELSE\n    blk({openplc.call_420('raw', 'lo', 'hi')});\n  END_IF;")
     for o, t in (("value", "REAL"), ("current_ma", "REAL"), ("fault", "BOOL")):
         p.out(f"o_{o}", t, f"blk.{o}")
-    return {"lo": uniform(-5.0, 5.0, (0.0,)), "hi": uniform(1.0, 1000.0, (10.0, 1000.0))}
+    return {"lo": uniform(-5.0, 5.0, (0.0,)), "hi": uniform(1.0, 1000.0, (10.0, 1000.0)),
+            "raw": lambda rng: rng.choice(RAW_SPECIAL) if rng.random() < 0.3 else rng.randint(-32768, 65535)}
 
 
 def analog_volt(p: Prog):
-    p.inp("raw", "UINT")
+    p.inp("raw", "DINT")
     p.inp("span", "REAL", "3.0")
     p.inp("min_v", "REAL", "0.1")
     p.locals.append("blk : FB_AnalogVolt;")
-    p.body.append("blk(raw := raw, span := span, min_valid_v := min_v);")
+    p.inp("s7", "BOOL")
+    openplc, s7 = TARGETS
+    p.body.append(f"IF s7 THEN\n    blk({s7.call_volt('raw')}, span := span, min_valid_v := min_v);\n"
+                  f"  ELSE\n    blk({openplc.call_volt('raw')}, span := span, min_valid_v := min_v);\n  END_IF;")
     for o, t in (("value", "REAL"), ("volts", "REAL"), ("fault", "BOOL")):
         p.out(f"o_{o}", t, f"blk.{o}")
-    return {"span": uniform(0.5, 5.0, (3.0, 5.0)), "min_v": uniform(0.0, 0.5, (0.0, 0.1))}
+    return {"span": uniform(0.5, 5.0, (3.0, 5.0)), "min_v": uniform(0.0, 0.5, (0.0, 0.1)),
+            "raw": lambda rng: rng.choice(RAW_SPECIAL) if rng.random() < 0.3 else rng.randint(-32768, 65535)}
 
 
 def pressure_guard(p: Prog):
