@@ -1,4 +1,5 @@
-"""S7 (snap7) server over a SoftPLC, as OpenPLC serves one: DB1002 = %MW, DB1004 = %MD, big-endian.
+"""S7 (snap7) server over a SoftPLC, as OpenPLC serves one: DB1002 = %MW, DB1004 = %MD, big-endian,
+and the process image: area PE = %IX, area PA = %QX (byte.bit), which clients only read.
 
 %MWn is DB1002 bytes 2n..2n+1, %MDn is DB1004 bytes 4n..4n+3 (REAL as IEEE 754).
 A background thread keeps the data blocks and the PLC's located memory
@@ -25,6 +26,7 @@ from sim_plc.runtime import SoftPLC
 
 DB_MW, DB_MD = 1002, 1004
 _WORDS = 1024
+_IMAGE_BYTES = 128             # process image bytes per area, as many as the S7-1200 has
 
 
 def _encode(value, iec_type: str, size: int) -> bytes:
@@ -47,7 +49,17 @@ class S7PlcServer:
         self.db_mw = bytearray(2 * _WORDS)
         self.db_md = bytearray(4 * _WORDS)
         self.slots = []          # (db bytearray, offset, size, iec_type, get, set)
+        self.image_in, self.image_out = bytearray(_IMAGE_BYTES), bytearray(_IMAGE_BYTES)
+        self.bits = []           # (image bytearray, byte, bit, get): the PLC's side wins every sync
         for lv in plc.located():
+            area, size = lv.address[1:3].upper()
+            if size == "X" and area in "IQ":
+                byte, bit = (int(x) for x in lv.address[3:].split("."))
+                if byte >= _IMAGE_BYTES:
+                    raise ValueError(f"{lv.address}: beyond the {_IMAGE_BYTES}-byte process image the S7 server serves")
+                self.bits.append((self.image_in if area == "I" else self.image_out, byte, bit,
+                                  plc.accessor(lv.address)[0]))
+                continue
             if lv.address.startswith("%MW"):
                 db, size = self.db_mw, 2
             elif lv.address.startswith("%MD"):
@@ -80,6 +92,8 @@ class S7PlcServer:
                     out = _encode(get(), t, size)
                     db[off:off + size] = out
                     self._published[(id(db), off)] = out
+                for image, byte, bit, get in self.bits:
+                    image[byte] = image[byte] | (1 << bit) if get() else image[byte] & ~(1 << bit)
             finally:
                 for lock in locks:
                     lock.release()
@@ -90,6 +104,8 @@ class S7PlcServer:
         self._server.host = self.host
         self._server.register_area(SrvArea.DB, DB_MW, self.db_mw)
         self._server.register_area(SrvArea.DB, DB_MD, self.db_md)
+        self._server.register_area(SrvArea.PE, 0, self.image_in)
+        self._server.register_area(SrvArea.PA, 0, self.image_out)
         self.sync()
         self._server.start(tcp_port=self.port)
         self.port = self._server.server_socket.getsockname()[1]

@@ -7,11 +7,14 @@ A refused request raises PlcLinkError naming the variable and address."""
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 from typing import Iterable, Protocol
 
 from gateway.plc.exchange_map import Entry, ExchangeMap, load
 
 MAX_REGISTERS = 120          # below Modbus's 125-register limit per read
+S7_MAX_BYTES = 200           # below what one request carries at the S7-1200's 240-byte PDU
+S7_READ_GAP = 16             # bytes of unused slots a read may span rather than send another request
 SIGNED = {"INT": 16, "DINT": 32, "SINT": 8, "LINT": 64}
 FLOATS = {"REAL": ">f", "LREAL": ">d"}
 
@@ -66,6 +69,29 @@ def spans(entries: list[Entry]) -> list[list[Entry]]:
                 runs[-1].append(e)
                 continue
         runs.append([e])
+    return runs
+
+
+@dataclass
+class DbRun:
+    """One S7 request: a DB, a byte span of it, and the variables in that span."""
+    db: int
+    start: int
+    end: int
+    entries: list[Entry]
+
+
+def db_runs(slots: list[tuple[int, int, int, Entry]], gap: int) -> list[DbRun]:
+    """(db, offset, size, entry) slots as runs of one request each: slots of a DB at most `gap`
+    bytes apart, up to S7_MAX_BYTES a request. A write passes gap=0 (never writes between slots)."""
+    runs: list[DbRun] = []
+    for db, offset, size, e in sorted(slots, key=lambda s: (s[0], s[1])):
+        r = runs[-1] if runs else None
+        if r is not None and db == r.db and offset <= r.end + gap and offset + size - r.start <= S7_MAX_BYTES:
+            r.end = max(r.end, offset + size)
+            r.entries.append(e)
+            continue
+        runs.append(DbRun(db, offset, offset + size, [e]))
     return runs
 
 
@@ -190,33 +216,49 @@ class S7Link:
         return bool(cache[(area, byte)] >> bit & 1)
 
     def read(self, names: Iterable[str]) -> dict[str, object]:
-        out = {}
+        """Read by name; variables close together in a DB come in one request."""
+        names = list(names)
+        out: dict[str, object] = {}
         image: dict = {}
+        slots, asked = [], {}                # asked: the entry read -> the names it answers
         for name in names:
             e = self._readable(self.exchange[name])
             if e.address[2] == "X":
                 out[name] = self._bit(e, image)
                 continue
-            db, offset, size = self._where(e)
+            if e.name not in asked:
+                slots.append((*self._where(e), e))
+            asked.setdefault(e.name, []).append(name)
+        for run in db_runs(slots, S7_READ_GAP):
+            what = f"reading {', '.join(e.name for e in run.entries)} (DB{run.db}.{run.start}..{run.end - 1})"
             try:
-                data = bytes(self.client.db_read(db, offset, size))
+                data = bytes(self.client.db_read(run.db, run.start, run.end - run.start))
             except Exception as exc:
-                raise PlcLinkError(f"PLC at {self.where} refused reading {name} (DB{db}.{offset}): {exc}") from exc
-            regs = [int.from_bytes(data[i:i + 2], "big") for i in range(0, size, 2)]
-            out[name] = decode(e, regs)
-        return out
+                raise PlcLinkError(f"PLC at {self.where} refused {what}: {exc}") from exc
+            for e in run.entries:
+                _, offset, size = self._where(e)
+                k = offset - run.start
+                regs = [int.from_bytes(data[i:i + 2], "big") for i in range(k, k + size, 2)]
+                for name in asked[e.name]:
+                    out[name] = decode(e, regs)
+        return {name: out[name] for name in names}
 
     def write(self, values: dict[str, object]) -> None:
+        """Write by name; variables in adjacent slots of a DB go in one request, so a
+        multi-variable update (the LiDAR rates) reaches the PLC in one cycle."""
+        slots, data = [], {}
         for name, value in values.items():
             e = self.exchange[name]
             if e.writer != "gateway":
                 raise PlcLinkError(f"{name} ({e.address}) is written by the {e.writer}, not the gateway")
-            db, offset, size = self._where(e)
-            data = b"".join(r.to_bytes(2, "big") for r in encode(e, value))
+            slots.append((*self._where(e), e))
+            data[name] = b"".join(r.to_bytes(2, "big") for r in encode(e, value))
+        for run in db_runs(slots, 0):
+            what = f"writing {', '.join(e.name for e in run.entries)} (DB{run.db}.{run.start}..{run.end - 1})"
             try:
-                self.client.db_write(db, offset, bytearray(data))
+                self.client.db_write(run.db, run.start, bytearray(b"".join(data[e.name] for e in run.entries)))
             except Exception as exc:
-                raise PlcLinkError(f"PLC at {self.where} refused writing {name} (DB{db}.{offset}): {exc}") from exc
+                raise PlcLinkError(f"PLC at {self.where} refused {what}: {exc}") from exc
 
     def close(self) -> None:
         self.client.disconnect()

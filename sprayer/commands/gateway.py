@@ -1,5 +1,5 @@
-"""`sprayer gateway --plc HOST:PORT --lidar HOST[:PORT] [--gnss URL]`: the gateway
-on the sprayer. One PLC link (Modbus TCP) for everything: the HMI's API and
+"""`sprayer gateway --plc HOST:PORT [--s7] --lidar HOST[:PORT] [--gnss URL]`: the gateway
+on the sprayer. One PLC link (Modbus TCP, or S7 with --s7) for everything: the HMI's API and
 pages, the flow log into the logbook, and the live LiDAR section setpoints
 with the GNSS speed and the heartbeat the PLC watches. Accounts, TLS and
 exposure beyond loopback as `sprayer hmi` (sprayer/commands/hmi.py)."""
@@ -16,13 +16,13 @@ def _cmd(args) -> int:
     from gateway.gnss.serial_source import NmeaSerialSource
     from gateway.lidar.ust import DEFAULT_PORT, UstLidar
     from gateway.live import LiveSensors
-    from gateway.plc.link import ModbusLink
+    from gateway.plc.link import ModbusLink, S7Link
     from gateway.service import GatewayService
     from sprayer.commands.hmi import access_kwargs, first_account
     from sprayer.hostport import host_port
     try:
         access, notes = access_kwargs(args)
-        plc_host, plc_port = host_port(args.plc, 502, "--plc")
+        plc_host, plc_port = host_port(args.plc, 102 if args.s7 else 502, "--plc")
         lidar_host, lidar_port = host_port(args.lidar, DEFAULT_PORT, "--lidar")
         if args.lidar_ahead < 0:
             raise ValueError(f"--lidar-ahead {args.lidar_ahead}: a distance >= 0 m")
@@ -33,15 +33,15 @@ def _cmd(args) -> int:
     logbook = Path(args.logbook)
     logbook.parent.mkdir(parents=True, exist_ok=True)
     try:
-        service = GatewayService(lambda: ModbusLink(plc_host, plc_port), logbook, static_dir=hmi.STATIC_DIR,
-                                 **access)
+        link = S7Link if args.s7 else ModbusLink
+        service = GatewayService(lambda: link(plc_host, plc_port), logbook, static_dir=hmi.STATIC_DIR, **access)
         notes += first_account(service, args)
         service.start()
     except (OSError, ValueError, AccountError) as exc:
         print(f"error: cannot serve the HMI on {args.bind}:{args.port}: {exc}", file=sys.stderr)
         return 1
     live = LiveSensors(service, UstLidar(lidar_host, lidar_port), gnss, lidar_ahead_m=args.lidar_ahead).start()
-    print(f"gateway: PLC {plc_host}:{plc_port}, LiDAR {lidar_host}:{lidar_port}, GNSS {args.gnss or 'none'}; "
+    print(f"gateway: PLC {plc_host}:{plc_port} ({'S7' if args.s7 else 'Modbus TCP'}), LiDAR {lidar_host}:{lidar_port}, GNSS {args.gnss or 'none'}; "
           f"HMI {service.url}", flush=True)
     for line in notes:
         print(line, flush=True)
@@ -64,7 +64,10 @@ def register(subparsers) -> None:
     from sprayer.commands.hmi import add_access_options
     p = subparsers.add_parser("gateway", help="the gateway on the sprayer: LiDAR + GNSS -> PLC setpoints, "
                                               "flow log, HMI")
-    p.add_argument("--plc", required=True, metavar="HOST:PORT", help="the PLC's Modbus TCP server")
+    p.add_argument("--plc", required=True, metavar="HOST:PORT",
+                   help="the PLC's Modbus TCP server (port 502), or with --s7 its S7 server (port 102)")
+    p.add_argument("--s7", action="store_true",
+                   help="talk S7 (python-snap7, rack 0 slot 1): an S7-1200 built from `sprayer plc build`")
     p.add_argument("--lidar", required=True, metavar="HOST[:PORT]", help="the UST-10LX (SCIP 2.0, port 10940)")
     p.add_argument("--gnss", default=None, metavar="URL",
                    help="the GNSS receiver: a serial port (/dev/ttyACM0) or a pyserial URL (socket://host:port)")

@@ -7,9 +7,10 @@ import time
 import pytest
 
 from gateway.logbook import Logbook
+from gateway.service import GatewayService
 from gateway.plc.exchange_map import load
 from gateway.plc.flowlog import FlowLogReader, FlowRecord, Gap
-from gateway.plc.link import ModbusLink, PlcLinkError, S7Link
+from gateway.plc.link import S7_READ_GAP, ModbusLink, PlcLinkError, S7Link, db_runs
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.program import sprayer_sources
 from sim_plc.runtime import SoftPLC
@@ -115,9 +116,72 @@ def test_s7_link_reaches_the_same_exchange_map(plc):
         assert link.read(["cfg_sensor_ahead_m"])["cfg_sensor_ahead_m"] == 1.25
         with pytest.raises(PlcLinkError, match="ai_pressure .* S7 reaches only"):
             link.read(["ai_pressure"])
-        with pytest.raises(PlcLinkError, match=r"refused reading do_main_valve \(%Q2.0\)"):
-            link.read(["do_main_valve"])             # the soft PLC's S7 server has no process image
+        # the process image, as an S7-1200 and OpenPLC's S7 server serve it
+        plc.set("%IX0.1", True)
+        assert wait_for(lambda: link.read(["di_estop_ok"])["di_estop_ok"] is True)
+        outputs = ["do_main_valve", "do_alarm", "do_sec_right_3"]      # %Q2.0, %Q2.3, %Q1.2: idle, steady
+        assert link.read(outputs) == {n: bool(plc.get(f"instance0.{n}")) for n in outputs}
+        assert link.read(["do_alarm"])["do_alarm"] is True                 # lit: no pressure, mode OFF
         link.close()
+
+
+def test_the_gateway_service_runs_over_s7(plc, tmp_path):
+    """The HMI's service over the S7 link: status, a command, the build-id check."""
+    with S7PlcServer(plc, port=0) as server:
+        service = GatewayService(lambda: S7Link(port=server.port), tmp_path / "book.sqlite").start()
+        try:
+            assert wait_for(lambda: service.status()["link"] == "up")
+            service.command({"mode": "conventional"})
+            assert wait_for(lambda: service.status()["mode"] == "conventional")
+        finally:
+            service.stop()
+
+
+RATES = [f"lidar_rate_{side}_{k}" for side in ("left", "right") for k in range(1, 6)]
+
+
+def test_s7_writes_one_request_per_run_of_adjacent_slots():
+    m = load()
+    # what the LiDAR feed writes with every scan: masks and heartbeat in DB1002, speed and rates in DB1004
+    slots = [(*S7Link._where(m[n]), m[n]) for n in ["gw_heartbeat", "lidar_mask_left", "lidar_mask_right",
+                                                     "cmd_speed_mps", *RATES]]
+    runs = [(r.db, r.start, r.end, [e.name for e in r.entries]) for r in db_runs(slots, 0)]
+    assert runs == [(1002, 6, 12, ["gw_heartbeat", "lidar_mask_left", "lidar_mask_right"]),
+                    (1004, 0, 4, ["cmd_speed_mps"]), (1004, 24, 64, RATES)]
+    # a read may span a few unused bytes; a write never does
+    far = [(*S7Link._where(m[n]), m[n]) for n in ["cmd_mode", "lidar_mask_right"]]      # DBW0, DBW10
+    assert len(db_runs(far, 0)) == 2 and len(db_runs(far, S7_READ_GAP)) == 1
+
+
+def test_s7_lidar_rates_land_in_one_plc_cycle(plc):
+    """Ten rates written together are seen together by every scan, never half old and half new."""
+    seen = []
+    with S7PlcServer(plc, port=0) as server:
+        link = S7Link(port=server.port)
+        stop = threading.Event()
+
+        def watch():                          # what each scan used, taken under the scan's lock
+            while not stop.is_set():
+                with plc.lock:
+                    seen.append(tuple(plc.get(f"instance0.{n}") for n in RATES))
+                time.sleep(0.0003)
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
+        try:
+            for k in range(1, 81):
+                link.write({n: float(k) for n in RATES})
+                time.sleep(0.001 * (k % 4))
+            assert wait_for(lambda: link.read(RATES)[RATES[-1]] == 80.0)
+            back = link.read(["cmd_mode", *RATES, "st_version"])      # one request across the gaps
+            assert back["st_version"] == 0x0100 and set(back[n] for n in RATES) == {80.0}
+        finally:
+            stop.set()
+            watcher.join()
+            link.close()
+    updates = {s for s in seen if len(set(s)) == 1}
+    mixed = [s for s in seen if len(set(s)) > 1]
+    assert not mixed, mixed[:3]
+    assert len(updates) > 20                  # the watcher saw many of the updates go by
 
 
 def test_map_file_names_every_variable_the_link_uses():
