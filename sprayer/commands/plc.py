@@ -135,8 +135,9 @@ def _register_run(sub) -> None:
 def _cmd_build(args) -> int:
     from sim_plc.st import StError
     from sprayer.plcbuild import build as plcbuild
+    from sprayer.plcbuild.scl import SclError
     try:
-        written = plcbuild.build(args.out)
+        written = plcbuild.build(args.out, s7_analog_base=args.s7_analog_base)
         files = plcbuild.load_sources()
         refreshed = [plcbuild.write_gateway_map()]
         if plcbuild.update_readme(files):
@@ -144,6 +145,10 @@ def _cmd_build(args) -> int:
     except StError as exc:
         print(str(exc), file=sys.stderr)
         print(f"{len(exc.errors)} error(s): nothing built", file=sys.stderr)
+        return 1
+    except SclError as exc:
+        print(f"S7-1200 sources: {exc}", file=sys.stderr)
+        print("nothing built", file=sys.stderr)
         return 1
     for path in written:
         print(path)
@@ -156,6 +161,9 @@ def _register_build(sub) -> None:
     p.add_argument("--out", required=True, help="output folder: OUT/openplc/ and OUT/s7-1200/")
     p.add_argument("--openplc", action="store_true",
                    help="fail when OpenPLC's own build cannot run (OPENPLC_SOURCE not set)")
+    p.add_argument("--s7-analog-base", type=int, default=64, metavar="BYTE",
+                   help="first input word of the S7-1200's analog channels (default 64, the CPU's own inputs; "
+                        "96 is TIA's default for an SM 1231 in slot 2)")
     p.set_defaults(func=_cmd_build)
 
 
