@@ -41,7 +41,8 @@ def _cmd(args) -> int:
         print(f"error: cannot serve the HMI on {args.bind}:{args.port}: {exc}", file=sys.stderr)
         return 1
     live = LiveSensors(service, UstLidar(lidar_host, lidar_port), gnss, lidar_ahead_m=args.lidar_ahead).start()
-    print(f"gateway: PLC {plc_host}:{plc_port} ({'S7' if args.s7 else 'Modbus TCP'}), LiDAR {lidar_host}:{lidar_port}, GNSS {args.gnss or 'none'}; "
+    print(f"gateway: PLC {plc_host}:{plc_port} ({'S7' if args.s7 else 'Modbus TCP'}), "
+          f"LiDAR {lidar_host}:{lidar_port}, GNSS {args.gnss or 'none'}; "
           f"HMI {service.url}", flush=True)
     for line in notes:
         print(line, flush=True)
