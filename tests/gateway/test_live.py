@@ -95,6 +95,30 @@ def test_gateway_command_runs_the_live_loop(tmp_path):
         assert plc.get("gw_heartbeat") > 0
 
 
+def test_gateway_command_runs_over_s7(tmp_path):
+    """`sprayer gateway --s7`: the same live loop through the PLC's S7 server (an S7-1200's, here the soft PLC's)."""
+    import subprocess
+    import sys
+
+    from sim_plc.s7_server import S7PlcServer
+    scans = np.tile(scan_with_canopy(0.6, 1.6, 1.25, side=+1.0), (40, 1))
+    with SimulatedSprayer() as plc, S7PlcServer(plc.plc, port=0) as s7:
+        lidar_server = ScipServer(scans, port=0)
+        lidar_server.start()
+        try:
+            out = subprocess.run(
+                [sys.executable, "-m", "sprayer", "gateway", "--s7", "--plc", f"127.0.0.1:{s7.port}",
+                 "--lidar", f"127.0.0.1:{lidar_server.port}", "--port", "0", "--seconds", "2",
+                 "--logbook", str(tmp_path / "book.sqlite")],
+                capture_output=True, text=True, timeout=30)
+        finally:
+            lidar_server.stop()
+        assert out.returncode == 0, out.stderr
+        assert f"PLC 127.0.0.1:{s7.port} (S7)" in out.stdout
+        assert int(out.stdout.split("written ")[1].split(",")[0]) > 20
+        assert plc.get("gw_heartbeat") > 0
+
+
 def test_gateway_command_refuses_a_bad_address(capsys):
     from sprayer.cli import main
     assert main(["gateway", "--plc", "plc.local:http", "--lidar", "127.0.0.1:10940"]) == 2
