@@ -37,6 +37,7 @@ WEB_PORT = 8080            # webserver.py: app.run(port=8080)
 REST_PORT = 8443           # webserver.py: app_restapi.run(port=8443), https
 CONTROL_PORT = 43628       # core/interactive_server.cpp, openplc.py
 S7_PORT = 102              # snap7 server in core/ (oplc_snap7.cpp)
+PORT_WAIT_S = 75.0         # longer than Linux's 60 s TIME_WAIT
 FIXED_PORTS = {"web": WEB_PORT, "REST API": REST_PORT, "control": CONTROL_PORT, "S7": S7_PORT}
 WEB_PACKAGES = ["flask==2.3.3", "werkzeug==2.3.7", "flask-login==0.6.2", "pyserial", "pymodbus==2.5.3",
                 "Flask-WTF==1.2.2", "flask_jwt_extended", "flask_sqlalchemy", "python-dotenv"]
@@ -245,9 +246,14 @@ class OpenPlcRuntime:
     def start(self, timeout: float = 60.0, login: tuple[str, str] | None = None) -> "OpenPlcRuntime":
         self._take_lock()
         try:
-            busy = [f"{what} {port}" for what, port in FIXED_PORTS.items() if _port_in_use(port)]
-            if busy:
-                raise OpenPlcRuntimeError(f"cannot start OpenPLC: port(s) fixed in its source are in use: {', '.join(busy)}")
+            # a fixed port can be held for a minute by a TIME_WAIT connection that happened to get it
+            # as its ephemeral port (43628 lies in Linux's range): wait that out, then name it
+            deadline = time.monotonic() + PORT_WAIT_S
+            while busy := [f"{what} {port}" for what, port in FIXED_PORTS.items() if _port_in_use(port)]:
+                if time.monotonic() > deadline:
+                    raise OpenPlcRuntimeError(f"cannot start OpenPLC: port(s) fixed in its source are in use "
+                                              f"after {PORT_WAIT_S:.0f} s: {', '.join(busy)}")
+                time.sleep(1.0)
             self._reset_state()
             if login:
                 self.set_login(*login)
