@@ -31,13 +31,13 @@ import struct
 import threading
 
 from pymodbus.constants import ExcCodes, ModbusStatus
-from pymodbus.datastore import ModbusServerContext
 from pymodbus.pdu import ExceptionResponse
 from pymodbus.pdu.bit_message import (ReadCoilsRequest, ReadDiscreteInputsRequest, WriteMultipleCoilsRequest,
                                       WriteSingleCoilRequest)
 from pymodbus.pdu.register_message import ReadHoldingRegistersRequest, ReadInputRegistersRequest
 from pymodbus.pdu.utils import unpack_bitstring
 from pymodbus.server import ModbusTcpServer
+from pymodbus.simulator import DataType, SimData, SimDevice
 
 from sim_plc.runtime import SoftPLC
 
@@ -45,8 +45,9 @@ ALLOWED_FUNCTION_CODES = {1, 2, 3, 4, 5, 6, 15, 16}
 BITS_SIZE = 1024 * 8            # %IX0.0 .. %IX1023.7
 HOLDING_SIZE = 4096 + 1024 * 4  # up to the last %ML register
 INPUT_REG_SIZE = 1024
-# the largest quantity a request may ask for (Modbus Application Protocol v1.1b3, section 6)
-MAX_QUANTITY = {1: 2000, 2: 2000, 3: 125, 4: 125, 5: 1, 6: 1, 15: 1968, 16: 123}
+# the largest quantity a request may ask for (Modbus Application Protocol v1.1b3, section 6);
+# FC 16's 123 pymodbus checks itself, in the spec's order
+MAX_QUANTITY = {1: 2000, 2: 2000, 3: 125, 4: 125, 15: 1968}
 
 
 def _raw_of(value, iec_type: str, registers: int) -> int:
@@ -125,63 +126,66 @@ class PlcImage:
             set_(_value_of(raw, t, n))
 
 
-class _PlcContext(ModbusServerContext):
-    """pymodbus server context answering from the soft PLC (one device, every unit id)."""
+class _PlcDevice:
+    """The soft PLC as one pymodbus SimDevice answering every unit id.
 
-    def __init__(self, plc: SoftPLC):       # no super().__init__: no per-device datastore
+    pymodbus keeps a register copy of each table and calls `serve` before it reads or writes
+    that copy; `serve` makes the copy say what the PLC holds.  Written values are replaced by
+    what the PLC kept, so a slot with no variable stays 0 in the copy."""
+
+    def __init__(self, plc: SoftPLC):
         self.plc = plc
         self.image = PlcImage(plc)
-        self.old_simulator = True
-        self.simdevices = []
-        self._devices = {0: self}
 
-    def device_ids(self):
-        return [0]
+    def device(self) -> SimDevice:
+        def bits() -> list[SimData]:            # one entry for the whole table: pymodbus expands `count` twice
+            return [SimData(0, values=[False] * BITS_SIZE, datatype=DataType.BITS)]
+        return SimDevice(0, simdata=(bits(), bits(),
+                                     [SimData(0, count=HOLDING_SIZE, datatype=DataType.REGISTERS)],
+                                     [SimData(0, count=INPUT_REG_SIZE, datatype=DataType.REGISTERS)]),
+                         action=self.serve)
 
-    def _check(self, fc: int, address: int, count: int):
-        """The spec's order: function code (1), quantity (3), address (2)."""
-        if fc not in ALLOWED_FUNCTION_CODES:
-            return ExcCodes.ILLEGAL_FUNCTION
-        if not 1 <= count <= MAX_QUANTITY[fc]:
-            return ExcCodes.ILLEGAL_VALUE
-        size = {1: BITS_SIZE, 5: BITS_SIZE, 15: BITS_SIZE, 2: BITS_SIZE, 4: INPUT_REG_SIZE}.get(fc, HOLDING_SIZE)
-        if address < 0 or address + count > size:
-            return ExcCodes.ILLEGAL_ADDRESS
-        return None
-
-    async def async_getValues(self, device_id, func_code, address, count=1):
-        if (exc := self._check(func_code, address, count)) is not None:
-            return exc
-        with self.plc.lock:
-            if func_code in (1, 5, 15):
-                return self.image.read_bits("coil", address, count)
-            if func_code == 2:
-                return self.image.read_bits("discrete_input", address, count)
-            if func_code == 4:
-                return self.image.read_regs("input_register", address, count)
-            return self.image.read_regs("holding_register", address, count)
-
-    async def async_setValues(self, device_id, func_code, address, values):
-        if (exc := self._check(func_code, address, len(values))) is not None:
-            return exc
-        if self.plc.fault is not None:          # STOP: nothing scans what a client would write
+    async def serve(self, func_code: int, start_address: int, address: int, count: int,
+                    registers: list[int], values: list[int] | list[bool] | None) -> ExcCodes | None:
+        if values is not None and self.plc.fault is not None:   # STOP: nothing scans what a client would write
             return ExcCodes.DEVICE_FAILURE
         with self.plc.lock:
-            if func_code in (5, 15):
-                self.image.write_bits(address, values)
-            elif func_code in (6, 16):
-                self.image.write_regs(address, values)
+            if func_code in (1, 2, 5, 15):
+                table = "discrete_input" if func_code == 2 else "coil"
+                if values is not None:
+                    self.image.write_bits(address, values)
+                    values[:] = self.image.read_bits(table, address, len(values))
+                # every variable of the table: for bits pymodbus passes a register count, not the quantity
+                for a, (get, _) in self.image.bits[table].items():
+                    reg, bit = divmod(a, 16)          # bit 0 of a register is the lowest address
+                    mask = 1 << bit
+                    registers[reg - start_address] = (registers[reg - start_address] & ~mask) | (mask if get() else 0)
             else:
-                return ExcCodes.ILLEGAL_FUNCTION
+                table = "input_register" if func_code == 4 else "holding_register"
+                if values is not None:
+                    self.image.write_regs(address, values)
+                    values[:] = self.image.read_regs(table, address, len(values))
+                else:
+                    registers[address - start_address:address - start_address + count] = \
+                        self.image.read_regs(table, address, count)
         return None
 
 
 class _QuantityChecked:
-    """pymodbus refuses a quantity out of range while decoding, which its server answers with
-    exception 1; decoded as it stands, the quantity reaches _check and gets the spec's 3."""
+    """The spec checks the quantity (exception 3) before the address (2), pymodbus's device the
+    address only; pymodbus's decoding refuses a bad quantity, which its server answers with 1.
+    So the quantity is decoded as it stands and checked here, before the device is asked."""
+
+    function_code: int
+    count: int
 
     def decode(self, data: bytes) -> None:
         self.address, self.count = struct.unpack(">HH", data[:4])
+
+    async def datastore_update(self, context, device_id):
+        if not 1 <= self.count <= MAX_QUANTITY[self.function_code]:
+            return ExceptionResponse(self.function_code, ExcCodes.ILLEGAL_VALUE)
+        return await super().datastore_update(context, device_id)  # type: ignore[misc]
 
 
 class _ReadCoils(_QuantityChecked, ReadCoilsRequest):
@@ -200,7 +204,7 @@ class _ReadInputs(_QuantityChecked, ReadInputRegistersRequest):
     pass
 
 
-class _WriteCoils(WriteMultipleCoilsRequest):
+class _WriteCoils(_QuantityChecked, WriteMultipleCoilsRequest):
     def decode(self, data: bytes) -> None:
         self.address, self.count, self.byte_count = struct.unpack(">HHB", data[:5])
         self.data_byte_count = len(data) - 5
@@ -248,7 +252,7 @@ class ModbusPlcServer:
         self._error: BaseException | None = None
 
     async def _main(self) -> None:
-        self._server = ModbusTcpServer(_PlcContext(self.plc), address=(self.host, self.port),
+        self._server = ModbusTcpServer(_PlcDevice(self.plc).device(), address=(self.host, self.port),
                                        trace_pdu=_refuse_other_functions, custom_pdu=_SPEC_REQUESTS)
         if not await self._server.listen():
             self._error = OSError("listen failed (port in use?)")
