@@ -1,4 +1,4 @@
-"""Rules of the layout that hold by themselves: who may import whom (design.md), and ruff."""
+"""Rules of the layout that hold by themselves: who may import whom (design.md), ruff and mypy."""
 from __future__ import annotations
 
 import ast
@@ -46,4 +46,13 @@ def test_ruff_is_clean():
     if ruff is None:
         pytest.fail("ruff is not installed: it is in the test extras (pip install -e '.[test]')")
     r = subprocess.run([ruff, "check", "--no-cache", str(ROOT)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_mypy_is_clean():
+    """The packages named in pyproject.toml's [tool.mypy] files type-check."""
+    mypy = shutil.which("mypy", path=str(Path(sys.executable).parent)) or shutil.which("mypy")
+    if mypy is None:
+        pytest.fail("mypy is not installed: it is in the test extras (pip install -e '.[test]')")
+    r = subprocess.run([mypy], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr

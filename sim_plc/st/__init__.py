@@ -5,6 +5,8 @@
 """
 from __future__ import annotations
 
+import os
+from collections.abc import Iterable
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -18,10 +20,10 @@ from sim_plc.st.parser import parse_source
 __all__ = ["ast", "Diagnostic", "Model", "ParsedFiles", "StError", "check", "parse_files", "parse_text"]
 
 
-class ParsedFiles(list):
+class ParsedFiles(list[ast.SourceFile]):
     """Parsed source files plus their syntax diagnostics."""
 
-    def __init__(self, files=(), diagnostics=()):
+    def __init__(self, files: Iterable[ast.SourceFile] = (), diagnostics: Iterable[Diagnostic] = ()):
         super().__init__(files)
         self.diagnostics: list[Diagnostic] = list(diagnostics)
 
@@ -31,7 +33,7 @@ def parse_text(text: str, filename: str = "<string>") -> ParsedFiles:
     return ParsedFiles([sf], diags)
 
 
-def parse_files(paths) -> ParsedFiles:
+def parse_files(paths: Iterable[str | os.PathLike[str]]) -> ParsedFiles:
     """Parse several ST files (portable FB libraries + the main program), each with its own name."""
     out = ParsedFiles()
     for p in paths:
@@ -52,13 +54,13 @@ def _library_text() -> str:
     return resources.files("sim_plc.runtime").joinpath("stdlib.st").read_text(encoding="utf-8")
 
 
-def standard_library():
+def standard_library() -> list[ast.SourceFile]:
     sf, diags = parse_source(_library_text(), "<stdlib>")
     assert not [d for d in diags if d.severity == "error"], diags
     return [sf]
 
 
-def check(files) -> Model:
+def check(files: ParsedFiles | Iterable[str | os.PathLike[str]]) -> Model:
     """Semantic pass over parsed files (or paths); raises StError with all errors, keeps warnings in the model."""
     if not isinstance(files, ParsedFiles):
         files = parse_files(files)

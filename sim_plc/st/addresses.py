@@ -75,7 +75,7 @@ def modbus_location(where: str | Address) -> tuple[str, int, int]:
     if found is None:
         raise ValueError(f"OpenPLC has no Modbus mapping for {a.text}")
     table, base, regs = found
-    if a.size == "X":
+    if a.bit is not None:               # a bit address (%IX, %QX)
         return table, a.index * 8 + a.bit, 1
     return table, base + a.index * regs, regs
 

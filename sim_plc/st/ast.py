@@ -19,6 +19,10 @@ Layout:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # the semantic pass's records; types.py imports this module
+    from sim_plc.st.types import Callee, EnumT, StType, VarInfo
 
 
 @dataclass(frozen=True)
@@ -71,14 +75,15 @@ class EnumTypeRef(TypeRef):
 class Expr:
     span: Span
     ty: str | None = field(default=None, init=False, compare=False)
-    rtype: object = field(default=None, init=False, compare=False, repr=False)
-    sym: object = field(default=None, init=False, compare=False, repr=False)   # resolved VarInfo / callee
+    rtype: StType | None = field(default=None, init=False, compare=False, repr=False)
+    # what a name resolves to (a variable, or the enum of an enum value), or a call's callee
+    sym: VarInfo | Callee | EnumT | None = field(default=None, init=False, compare=False, repr=False)
 
 
 @dataclass
 class Literal(Expr):
     kind: str = "int"             # 'int' | 'real' | 'bool' | 'time' | 'string'
-    value: object = None          # int, float, bool, int milliseconds, str
+    value: int | float | bool | str | None = None   # int, float, bool, int milliseconds, str
     type_prefix: str | None = None  # INT#5 -> 'INT'
     text: str = ""
 
@@ -91,13 +96,13 @@ class Name(Expr):
 
 @dataclass
 class Member(Expr):
-    obj: Expr = None
+    obj: Expr
     member: str = ""
 
 
 @dataclass
 class Index(Expr):
-    obj: Expr = None
+    obj: Expr
     indices: list[Expr] = field(default_factory=list)
 
 
@@ -117,15 +122,15 @@ class Call(Expr):
 
 @dataclass
 class Unary(Expr):
-    op: str = ""                   # '-', '+', 'NOT'
-    operand: Expr = None
+    op: str                        # '-', '+', 'NOT'
+    operand: Expr
 
 
 @dataclass
 class Binary(Expr):
-    op: str = ""                   # '+','-','*','/','MOD','**','=','<>','<','<=','>','>=','AND','OR','XOR','&'
-    left: Expr = None
-    right: Expr = None
+    op: str                        # '+','-','*','/','MOD','**','=','<>','<','<=','>','>=','AND','OR','XOR','&'
+    left: Expr
+    right: Expr
 
 
 @dataclass

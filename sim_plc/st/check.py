@@ -9,10 +9,9 @@ check_body (statements and expressions), check_calls (calls).
 from __future__ import annotations
 
 from sim_plc.st import ast as A
-from sim_plc.st.diagnostics import Diagnostic
 from sim_plc.st.matiec_names import LIBRARY_VARIABLE_NAMES, RESERVED_WORDS
 from sim_plc.st.stdfuncs import is_std_function
-from sim_plc.st.types import ELEMENTARY, EnumT, FbT, PouInfo, VarInfo
+from sim_plc.st.types import ELEMENTARY, FbT, PouInfo
 from sim_plc.st.check_body import Bodies
 from sim_plc.st.check_calls import Calls
 from sim_plc.st.check_config import Configuration
@@ -22,21 +21,6 @@ from sim_plc.st.parser import recursion_headroom
 
 
 class _Checker(Declarations, Configuration, Bodies, Calls):
-    def __init__(self, files: list[A.SourceFile], library: list[A.SourceFile]):
-        self.files = files
-        self.library = library
-        self.diags: list[Diagnostic] = []
-        self.types: dict[str, object] = {}
-        self.type_decls: dict[str, A.TypeDecl] = {}
-        self.pous: dict[str, PouInfo] = {}
-        self.enum_values: dict[str, EnumT] = {}
-        self.globals: dict[str, VarInfo] = {}
-        self._resolving: set[str] = set()
-        self._builtin_scope = False
-
-    def err(self, span: A.Span, msg: str, severity: str = "error") -> None:
-        self.diags.append(Diagnostic.at(span, msg, severity))
-
     # ================================================================ declarations
     def run(self) -> Model:
         for sf in self.library + self.files:
@@ -72,8 +56,9 @@ class _Checker(Declarations, Configuration, Bodies, Calls):
                 if pou.kind == "FUNCTION_BLOCK":
                     self.types[key] = FbT(pou.name)
         for info in self.pous.values():
-            if isinstance(self.types.get(info.key), FbT):
-                self.types[info.key].pou = info
+            fb = self.types.get(info.key)
+            if isinstance(fb, FbT):
+                fb.pou = info
             self.declare_pou_vars(info)
         tasks, instances, implicit = self.configuration()
         for info in self.pous.values():

@@ -1,21 +1,23 @@
 """The semantic pass, part 3: statements and expressions."""
 from __future__ import annotations
 
+from sim_plc.st.check_state import CheckerState
 from sim_plc.st import ast as A
 from sim_plc.st.stdfuncs import GENERIC, SELECTOR_ARGS
 from sim_plc.st.types import (ANY_INT, ANY_REAL, ELEMENTARY, ArrayT,
-                              Callee, Elem, EnumT, FbT, PouInfo, StructT, type_name)
+                              Callee, Elem, EnumT, FbT, PouInfo, Scope, StructT, StType, type_name)
 
 BOOL, TIME, STRING = ELEMENTARY["BOOL"], ELEMENTARY["TIME"], ELEMENTARY["STRING"]
 
 
-class Bodies:
-    """Mixin of the checker: POU bodies."""
+class Bodies(CheckerState):
+    """Part of the checker: POU bodies."""
 
     def check_body(self, info: PouInfo) -> None:
         scope = info.vars
         for v in scope.values():
             if v.section == "VAR_EXTERNAL":
+                assert v.decl is not None       # declared in a VAR_EXTERNAL block
                 g = self.globals.get(v.key)
                 if g is None:
                     self.err(v.decl.span, f"VAR_EXTERNAL {v.name} has no VAR_GLOBAL in the CONFIGURATION")
@@ -27,11 +29,11 @@ class Bodies:
         self.loop_depth = 0
         self.block(info.pou.body, scope)
 
-    def block(self, stmts: list[A.Stmt], scope) -> None:
+    def block(self, stmts: list[A.Stmt], scope: Scope) -> None:
         for s in stmts:
             self.stmt(s, scope)
 
-    def stmt(self, s: A.Stmt, scope) -> None:
+    def stmt(self, s: A.Stmt, scope: Scope) -> None:
         if isinstance(s, A.Assign):
             tt = self.lvalue(s.target, scope)
             vt = self.expr(s.value, scope, tt)
@@ -73,12 +75,12 @@ class Bodies:
                     vt = None
                 if v.constant or v.section == "VAR_INPUT" and self.in_function:
                     self.err(s.span, f"FOR variable {s.var} cannot be assigned")
-            for e in (s.start, s.end, s.step):
-                if e is None:
+            for bound in (s.start, s.end, s.step):
+                if bound is None:
                     continue
-                et = self.expr(e, scope, vt)
+                et = self.expr(bound, scope, vt)
                 if et is not None and vt is not None:
-                    self.require(e, et, vt, "FOR bound")
+                    self.require(bound, et, vt, "FOR bound")
             self.loop_depth += 1
             self.block(s.body, scope)
             self.loop_depth -= 1
@@ -96,12 +98,12 @@ class Bodies:
             if self.loop_depth == 0:
                 self.err(s.span, "EXIT outside a loop")
 
-    def condition(self, e: A.Expr, scope) -> None:
+    def condition(self, e: A.Expr, scope: Scope) -> None:
         t = self.expr(e, scope, BOOL)
         if t is not None and t is not BOOL:
             self.err(e.span, f"condition must be BOOL, not {type_name(t)}")
 
-    def lvalue(self, e: A.Expr, scope):
+    def lvalue(self, e: A.Expr, scope: Scope) -> StType | None:
         t = self.expr(e, scope, None, write=True)
         if not isinstance(e, (A.Name, A.Member, A.Index)):
             self.err(e.span, "left side of := must be a variable")
@@ -109,7 +111,7 @@ class Bodies:
         return t
 
     # ---------------------------------------------------------------- typing rules
-    def require(self, e: A.Expr, src, dst, what: str) -> bool:
+    def require(self, e: A.Expr, src: StType, dst: StType, what: str) -> bool:
         """Check that a value of type src may be stored in dst; settle literal types."""
         if src is dst or (type_name(src) == type_name(dst) and type(src) is type(dst) and
                           not isinstance(src, ArrayT)):
@@ -133,7 +135,7 @@ class Bodies:
         self.err(e.span, f"type mismatch in {what}: {type_name(src)} where {type_name(dst)} is expected{hint}")
         return False
 
-    def unify(self, e: A.Binary, lt, rt):
+    def unify(self, e: A.Binary, lt: StType | None, rt: StType | None) -> StType | None:
         """Common operand type of a binary operator, or None (diagnosed)."""
         if lt is None or rt is None:
             return None
@@ -154,14 +156,14 @@ class Bodies:
             self.err(e.span, f"operands of {e.op} have different types {type_name(lt)} and {type_name(rt)}{hint}")
         return None
 
-    def expr(self, e: A.Expr, scope, expected, write: bool = False):
+    def expr(self, e: A.Expr, scope: Scope, expected: StType | None, write: bool = False) -> StType | None:
         t = self._expr(e, scope, expected, write)
         if t is not None:
             e.rtype = t
             e.ty = type_name(t)
         return t
 
-    def _expr(self, e: A.Expr, scope, expected, write: bool):
+    def _expr(self, e: A.Expr, scope: Scope, expected: StType | None, write: bool) -> StType | None:
         if isinstance(e, A.Literal):
             return self.literal(e)
         if isinstance(e, A.Name):
@@ -206,9 +208,9 @@ class Bodies:
                 self.err(e.span, f"array has {len(ot.dims)} dimension(s), indexed with {len(e.indices)}")
                 return None
             for i, (lo, hi) in zip(e.indices, ot.dims):
-                v = self.const_int(i, scope)
-                if v is not None and not lo <= v <= hi:
-                    self.err(i.span, f"index {v} is outside the array bounds {lo}..{hi}")
+                at = self.const_int(i, scope)
+                if at is not None and not lo <= at <= hi:
+                    self.err(i.span, f"index {at} is outside the array bounds {lo}..{hi}")
             return ot.elem
         if isinstance(e, A.Call):
             return self.call(e, scope, statement=False)
@@ -230,7 +232,7 @@ class Bodies:
         self.err(e.span, "unsupported expression")
         return None
 
-    def literal(self, e: A.Literal):
+    def literal(self, e: A.Literal) -> StType | None:
         if e.type_prefix:
             p = e.type_prefix
             if p in ELEMENTARY:
@@ -241,7 +243,7 @@ class Bodies:
                 if not ok:
                     self.err(e.span, f"{e.text} is not a valid {p} literal")
                     return None
-                if e.kind == "int" and t.category != "REAL" and not t.lo <= e.value <= t.hi:
+                if isinstance(e.value, int) and e.kind == "int" and t.category != "REAL" and not t.lo <= e.value <= t.hi:
                     self.err(e.span, f"literal {e.text} is out of range for {p}")
                     return None
                 return t
@@ -249,7 +251,7 @@ class Bodies:
             return None
         return {"int": ANY_INT, "real": ANY_REAL, "bool": BOOL, "time": TIME, "string": STRING}[e.kind]
 
-    def name(self, e: A.Name, scope, expected, write: bool):
+    def name(self, e: A.Name, scope: Scope, expected: StType | None, write: bool) -> StType | None:
         key = e.name.upper()
         if e.qualifier is not None:
             et = self.types.get(e.qualifier.upper())
@@ -291,7 +293,7 @@ class Bodies:
         self.err(e.span, f"undeclared variable {e.name}")
         return None
 
-    def binary(self, e: A.Binary, scope, expected):
+    def binary(self, e: A.Binary, scope: Scope, expected: StType | None) -> StType | None:
         op = e.op
         hint = expected if op in ("+", "-", "*", "/", "MOD", "**", "AND", "OR", "XOR", "&") else None
         lt = self.expr(e.left, scope, hint)
@@ -353,7 +355,7 @@ class Bodies:
         self.err(e.span, f"operator {op} does not apply to {type_name(t)}")
         return None
 
-    def settle_generic(self, e: A.Binary, t) -> None:
+    def settle_generic(self, e: A.Binary, t: StType) -> None:
         """Both sides of a comparison of two literals stay generic; otherwise pin literals to t."""
         if t not in (ANY_INT, ANY_REAL):
             settle(e.left, t)
@@ -362,8 +364,8 @@ class Bodies:
     # ---------------------------------------------------------------- calls
 
 
-def _literal_value(e: A.Expr):
-    if isinstance(e, A.Literal) and e.kind == "int":
+def _literal_value(e: A.Expr) -> int | None:
+    if isinstance(e, A.Literal) and e.kind == "int" and isinstance(e.value, int):
         return e.value
     if isinstance(e, A.Unary) and e.op == "-":
         v = _literal_value(e.operand)
@@ -371,7 +373,7 @@ def _literal_value(e: A.Expr):
     return None
 
 
-def settle(e: A.Expr, t) -> None:
+def settle(e: A.Expr, t: StType) -> None:
     """Give generic literal sub-expressions their concrete type from the context."""
     if e.rtype in (ANY_INT, ANY_REAL):
         e.rtype = t

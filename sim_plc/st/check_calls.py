@@ -1,18 +1,19 @@
 """The semantic pass, part 4: calls of function blocks, functions and the standard functions."""
 from __future__ import annotations
 
+from sim_plc.st.check_state import CheckerState
 from sim_plc.st import ast as A
 from sim_plc.st.check_body import settle
 from sim_plc.st.stdfuncs import REAL_FUNCTIONS, is_std_function, param_names
-from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, Callee, Elem, FbT, PouInfo, type_name
+from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, Callee, Elem, FbT, PouInfo, Scope, StType, type_name
 
 BOOL, TIME, STRING = ELEMENTARY["BOOL"], ELEMENTARY["TIME"], ELEMENTARY["STRING"]
 
 
-class Calls:
-    """Mixin of the checker: calls."""
+class Calls(CheckerState):
+    """Part of the checker: calls."""
 
-    def call(self, e: A.Call, scope, statement: bool):
+    def call(self, e: A.Call, scope: Scope, statement: bool) -> StType | None:
         key = e.name.upper()
         v = scope.get(key)
         if v is not None and v.section == "VAR_EXTERNAL" and key in self.globals:
@@ -20,8 +21,10 @@ class Calls:
         if v is not None and isinstance(v.type, FbT):
             if not statement:
                 self.err(e.span, f"function block instance {e.name} can only be called as a statement")
-            e.sym = Callee("fb", v.type.name, v.type.pou, v)
-            self.bind_params(e, v.type.pou, scope, fb=True)
+            fb = v.type.pou
+            assert fb is not None               # set once every POU header is known, before any body
+            e.sym = Callee("fb", v.type.name, fb, v)
+            self.bind_params(e, fb, scope, fb=True)
             return None
         if v is not None:
             self.err(e.span, f"{e.name} is a {type_name(v.type)} variable, not a function or function block")
@@ -43,7 +46,7 @@ class Calls:
             self.expr(a.value, scope, None)
         return None
 
-    def bind_params(self, e: A.Call, pou: PouInfo, scope, fb: bool) -> None:
+    def bind_params(self, e: A.Call, pou: PouInfo, scope: Scope, fb: bool) -> None:
         positional = pou.params("VAR_INPUT", "VAR_IN_OUT")
         seen: set[str] = set()
         for i, a in enumerate(e.args):
@@ -55,11 +58,12 @@ class Calls:
                 p = positional[i]
                 a.name = p.name
             else:
-                p = pou.vars.get(a.name.upper())
-                if p is None or p.section not in ("VAR_INPUT", "VAR_OUTPUT", "VAR_IN_OUT"):
+                named = pou.vars.get(a.name.upper())
+                if named is None or named.section not in ("VAR_INPUT", "VAR_OUTPUT", "VAR_IN_OUT"):
                     self.err(a.span, f"{pou.name} has no parameter {a.name}")
                     self.expr(a.value, scope, None)
                     continue
+                p = named
             if p.key in seen:
                 self.err(a.span, f"parameter {p.name} given twice")
             seen.add(p.key)
@@ -92,11 +96,11 @@ class Calls:
             e.args.sort(key=lambda a: [v.key for v in positional].index(a.name.upper())
                         if a.name and a.name.upper() in [v.key for v in positional] else 999)
 
-    def require_exact(self, e, src, dst, what) -> None:
+    def require_exact(self, e: A.Expr, src: StType, dst: StType, what: str) -> None:
         if type_name(src) != type_name(dst):
             self.err(e.span, f"type mismatch in {what}: {type_name(src)} where {type_name(dst)} is expected")
 
-    def std_call(self, e: A.Call, key: str, scope):
+    def std_call(self, e: A.Call, key: str, scope: Scope) -> StType | None:
         names = param_names(key, len(e.args))
         ordered: list[A.Arg | None] = [None] * len(names)
         for i, a in enumerate(e.args):
@@ -119,18 +123,19 @@ class Calls:
             for a in e.args:
                 self.expr(a.value, scope, None)
             return None
-        e.args = ordered
-        types = [self.expr(a.value, scope, None) for a in ordered]
-        if any(t is None for t in types):
+        e.args = [a for a in ordered if a is not None]      # all of them, in the formal order
+        found = [self.expr(a.value, scope, None) for a in e.args]
+        types = [t for t in found if t is not None]
+        if len(types) < len(found):
             return None
-        vals = [a.value for a in ordered]
+        vals = [a.value for a in e.args]
         return self.std_signature(e, key, vals, types)
 
-    def std_signature(self, e, key, vals, types):
-        def cat(t):
+    def std_signature(self, e: A.Call, key: str, vals: list[A.Expr], types: list[StType]) -> StType | None:
+        def cat(t: StType) -> str | None:
             return t.category if isinstance(t, Elem) else None
 
-        def same(items):
+        def same(items: tuple[list[A.Expr], list[StType]]) -> StType | None:
             """Common type of several arguments (literals adapt)."""
             concrete = [t for t in items[1] if t not in (ANY_INT, ANY_REAL)]
             t = concrete[0] if concrete else (ANY_REAL if ANY_REAL in items[1] else ANY_INT)
@@ -158,15 +163,14 @@ class Calls:
                 if cat(t) == "REAL":
                     return t
         elif key in ("MIN", "MAX", "LIMIT"):
-            t = same((vals, types))
-            if t is not None and cat(t) in ("INT", "BIT", "REAL", "TIME"):
-                return t
-            if t is None:
+            common = same((vals, types))
+            if common is not None and cat(common) in ("INT", "BIT", "REAL", "TIME"):
+                return common
+            if common is None:
                 return None
         elif key == "SEL":
             self.require(vals[0], types[0], BOOL, "SEL selector G")
-            t = same((vals[1:], types[1:]))
-            return t
+            return same((vals[1:], types[1:]))
         elif key == "MUX":
             if cat(types[0]) != "INT":
                 self.err(vals[0].span, "MUX selector K must be an integer")

@@ -1,15 +1,17 @@
 """The semantic pass, part 2: the CONFIGURATION (tasks, program instances) and OpenPLC's address rules."""
 from __future__ import annotations
 
+from sim_plc.st.check_state import CheckerState
 from sim_plc.st.model import ProgramInstanceInfo, TaskInfo
 
 DEFAULT_INTERVAL_MS = 10
 
 
-class Configuration:
-    """Mixin of the checker: the configuration."""
+class Configuration(CheckerState):
+    """Part of the checker: the configuration."""
 
-    def configuration(self):
+    def configuration(self) -> tuple[list[TaskInfo], list[ProgramInstanceInfo], bool]:
+        """The tasks, the program instances, and whether the configuration is the implicit one."""
         tasks: list[TaskInfo] = []
         instances: list[ProgramInstanceInfo] = []
         configs = [c for sf in self.files for c in sf.configurations]
@@ -31,8 +33,8 @@ class Configuration:
                 self.err(programs[0].pou.span, f"no CONFIGURATION (OpenPLC needs one): the soft PLC runs each "
                                                f"PROGRAM as instance0, instance1 ... on a T#{DEFAULT_INTERVAL_MS}ms task",
                          "warning")
-            for i, p in enumerate(programs):
-                instances.append(ProgramInstanceInfo(f"instance{i}", task, p, p.pou.span))
+            for i, prog in enumerate(programs):
+                instances.append(ProgramInstanceInfo(f"instance{i}", task, prog, prog.pou.span))
             self.check_addresses_unique(instances)
             return tasks, instances, True
         names: set[str] = set()
@@ -57,15 +59,15 @@ class Configuration:
                 if p.task is None:
                     self.err(p.span, f"program instance {p.name} needs WITH <task>")
                     continue
-                task = by_name.get(p.task.upper())
-                if task is None:
+                runs_on = by_name.get(p.task.upper())
+                if runs_on is None:
                     self.err(p.span, f"unknown TASK {p.task}")
                     continue
-                instances.append(ProgramInstanceInfo(p.name, task, pou, p.span))
+                instances.append(ProgramInstanceInfo(p.name, runs_on, pou, p.span))
         self.check_addresses_unique(instances)
         return tasks, instances, False
 
-    def check_addresses_unique(self, instances) -> None:
+    def check_addresses_unique(self, instances: list[ProgramInstanceInfo]) -> None:
         """Two variables at one address alias one buffer slot in OpenPLC: almost always a mistake."""
         seen: dict[str, str] = {}
         located = [(g.name, g) for g in self.globals.values()]
@@ -74,6 +76,7 @@ class Configuration:
             if v.address is None:
                 continue
             if v.address.text in seen:
+                assert v.decl is not None       # a located variable has its declaration
                 span = v.decl.address_span or v.decl.span
                 self.err(span, f"address {v.address.text} is used twice ({seen[v.address.text]} and {path})",
                          "warning")

@@ -1,22 +1,23 @@
 """The semantic pass, part 1: types, POU variables, located addresses, initial values."""
 from __future__ import annotations
 
+from sim_plc.st.check_state import CheckerState
 from sim_plc.st import ast as A
 from sim_plc.st.addresses import ADDRESS_BITS, Address, parse_address
 from sim_plc.st.matiec_names import RESERVED_WORDS
 from sim_plc.st.types import (ELEMENTARY, UNSUPPORTED_ELEMENTARY, ArrayT,
-                              Elem, EnumT, FbT, FieldInfo, PouInfo, StructT, VarInfo,
-                              type_name)
+                              Elem, EnumT, FbT, FieldInfo, PouInfo, Scope, StructT, StType,
+                              VarInfo, type_name)
 
 STRING = ELEMENTARY["STRING"]
 OPENPLC_AREAS = {("I", "X"), ("Q", "X"), ("I", "W"), ("Q", "W"), ("M", "W"), ("M", "D"), ("M", "L")}
 OPENPLC_BUFFER = 1024
 
 
-class Declarations:
-    """Mixin of the checker: declarations (self.err, self.types, self.pous ... from the checker)."""
+class Declarations(CheckerState):
+    """Part of the checker: declarations."""
 
-    def resolve_named(self, key: str, span: A.Span):
+    def resolve_named(self, key: str, span: A.Span) -> StType | None:
         if key in self.types:
             return self.types[key]
         td = self.type_decls.get(key)
@@ -32,7 +33,7 @@ class Declarations:
             self.types[key] = t
         return t
 
-    def resolve_type(self, ref: A.TypeRef, name: str | None = None):
+    def resolve_type(self, ref: A.TypeRef, name: str | None = None) -> StType | None:
         if isinstance(ref, A.ElementaryTypeRef):
             if ref.name in UNSUPPORTED_ELEMENTARY or ref.name not in ELEMENTARY:
                 self.err(ref.span, f"type {ref.name} is not supported by the soft PLC")
@@ -92,9 +93,9 @@ class Declarations:
             return et
         return None
 
-    def const_int(self, e: A.Expr, scope: dict | None = None) -> int | None:
-        if isinstance(e, A.Literal) and e.kind == "int":
-            return int(e.value)
+    def const_int(self, e: A.Expr, scope: Scope | None = None) -> int | None:
+        if isinstance(e, A.Literal) and e.kind == "int" and isinstance(e.value, int):
+            return e.value
         if isinstance(e, A.Unary) and e.op == "-":
             v = self.const_int(e.operand, scope)
             return -v if v is not None else None
@@ -104,9 +105,9 @@ class Declarations:
                 return None
             return a + b if e.op == "+" else a - b if e.op == "-" else a * b
         if isinstance(e, A.Name) and scope:
-            v = scope.get(e.name.upper())
-            if v is not None and v.constant and v.init is not None:
-                return self.const_int(v.init, scope)
+            var = scope.get(e.name.upper())
+            if var is not None and var.constant and var.init is not None:
+                return self.const_int(var.init, scope)
         return None
 
     def declare_pou_vars(self, info: PouInfo) -> None:
@@ -145,7 +146,7 @@ class Declarations:
             self.err(first.span, f"MatIEC refuses a {block.kind} block mixing located and unlocated variables: "
                                  f"put {first.name} in its own {block.kind} block")
 
-    def declare(self, scope: dict[str, VarInfo], d: A.VarDecl, block: A.VarBlock, owner: PouInfo | None) -> None:
+    def declare(self, scope: Scope, d: A.VarDecl, block: A.VarBlock, owner: PouInfo | None) -> None:
         key = d.name.upper()
         if key in scope:
             self.err(d.span, f"duplicate variable {d.name}")
@@ -165,7 +166,7 @@ class Declarations:
                 return
         addr = None
         if d.address:
-            addr = self.check_address(d, t, block, owner)
+            addr = self.check_address(d, d.address, t, block, owner)
         if block.constant and d.init is None and block.kind != "VAR_EXTERNAL":
             self.err(d.span, f"CONSTANT {d.name} needs an initial value")
         v = VarInfo(d.name, key, t, block.kind, block.constant, block.retain, addr, d, d.init, d.comment)
@@ -176,7 +177,8 @@ class Declarations:
             else:
                 self.check_init(d.init, t, scope)
 
-    def check_address(self, d: A.VarDecl, t, block: A.VarBlock, owner: PouInfo | None) -> Address | None:
+    def check_address(self, d: A.VarDecl, address: str, t: StType, block: A.VarBlock,
+                      owner: PouInfo | None) -> Address | None:
         span = d.address_span or d.span
         if owner is not None and owner.kind != "PROGRAM":
             self.err(span, f"located variable {d.name} in {owner.kind} {owner.name}: only a PROGRAM or the "
@@ -185,7 +187,7 @@ class Declarations:
         if block.kind not in ("VAR", "VAR_GLOBAL"):
             self.err(span, f"located variable {d.name} must be in a VAR or VAR_GLOBAL block, not {block.kind}")
             return None
-        a = parse_address(d.address)
+        a = parse_address(address)
         if isinstance(a, str):
             self.err(span, a)
             return None
@@ -201,7 +203,7 @@ class Declarations:
             return None
         return a
 
-    def check_init(self, init: A.Expr, t, scope: dict) -> None:
+    def check_init(self, init: A.Expr, t: StType, scope: Scope) -> None:
         if isinstance(init, A.ArrayInit):
             if not isinstance(t, ArrayT):
                 self.err(init.span, f"array initialiser for a {type_name(t)}")

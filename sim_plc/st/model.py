@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 from sim_plc.st import ast as A
 from sim_plc.st.diagnostics import Diagnostic
-from sim_plc.st.types import PouInfo, VarInfo
+from sim_plc.st.types import PouInfo, StType, VarInfo
 
 
 @dataclass
@@ -28,7 +28,7 @@ class ProgramInstanceInfo:
 class Model:
     """Everything the compiler needs: resolved POUs, globals, tasks and program instances."""
     files: list[A.SourceFile]
-    types: dict[str, object]
+    types: dict[str, StType]
     pous: dict[str, PouInfo]
     globals: dict[str, VarInfo]
     tasks: list[TaskInfo]

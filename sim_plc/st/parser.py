@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 import sys
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import tree_sitter as ts
@@ -124,12 +125,13 @@ def _leaves(n: ts.Node) -> list[ts.Node]:
     return out
 
 
-def _previous_leaf(n: ts.Node) -> ts.Node | None:
+def _previous_leaf(n: ts.Node | None) -> ts.Node | None:
     while n is not None and n.prev_sibling is None:
         n = n.parent
     if n is None:
         return None
     m = n.prev_sibling
+    assert m is not None        # the loop stopped at a node with one
     while m.child_count:
         m = m.children[-1]
     return m
@@ -159,7 +161,9 @@ class _Lowerer:
         col = len(self.src[line_start:n.start_byte].decode("utf-8", "replace"))
         return A.Span(self.path, line + 1, col + 1, n.start_byte, n.end_byte)
 
-    def text(self, n: ts.Node) -> str:
+    def text(self, n: ts.Node | None) -> str:
+        if n is None:           # a missing part: the tree around it has an error node, already reported
+            raise _Skip
         return self.src[n.start_byte:n.end_byte].decode("utf-8", "replace")
 
     def error(self, n: ts.Node | A.Span, message: str, severity: str = "error") -> None:
@@ -350,7 +354,8 @@ class _Lowerer:
                 if p.type == "array_repetition":
                     count = self.expr(self.field(p, "count"))
                     vals = [c for c in self.named(p) if c != self.field(p, "count")]
-                    if not isinstance(count, A.Literal) or count.kind != "int" or not vals:
+                    if not isinstance(count, A.Literal) or count.kind != "int" or not isinstance(count.value, int) \
+                            or not vals:
                         self.error(p, "array repetition needs an integer literal count: n(value)")
                         raise _Skip
                     items.append((count.value, self.expr(vals[0])))
@@ -458,13 +463,13 @@ class _Lowerer:
                     key = self.text(pn).upper() if pn else ""
                     val = self.expr(pv) if pv is not None else None
                     if key == "INTERVAL":
-                        if not (isinstance(val, A.Literal) and val.kind == "time"):
+                        if not (isinstance(val, A.Literal) and val.kind == "time" and isinstance(val.value, int)):
                             self.error(p, "TASK INTERVAL must be a TIME literal such as T#10ms")
                         else:
-                            task.interval_ms = int(val.value)
+                            task.interval_ms = val.value
                     elif key == "PRIORITY":
-                        if isinstance(val, A.Literal) and val.kind == "int":
-                            task.priority = int(val.value)
+                        if isinstance(val, A.Literal) and val.kind == "int" and isinstance(val.value, int):
+                            task.priority = val.value
                     elif key == "SINGLE":
                         self.error(p, "TASK SINGLE (event task) is not supported by the soft PLC")
                 res.tasks.append(task)
@@ -507,7 +512,9 @@ class _Lowerer:
             if call is None:
                 self.error(n, "statement has no effect: expected an assignment or a call")
                 raise _Skip
-            return A.CallStmt(sp, self.expr(call))
+            lowered = self.expr(call)
+            assert isinstance(lowered, A.Call)      # a call_expression lowers to a Call
+            return A.CallStmt(sp, lowered)
         if t == "if_statement":
             branches = [(self.expr(self.field(n, "condition")), self.body(self.fields(n, "consequence")))]
             else_body = None
@@ -526,10 +533,10 @@ class _Lowerer:
                     for v in self.named(c):
                         if v.type != "case_value":
                             continue
-                        inner = self.named(v)
-                        if not inner:
+                        values = self.named(v)
+                        if not values:
                             raise _Skip
-                        inner = inner[0]
+                        inner = values[0]
                         if inner.type == "subrange":
                             labels.append(A.CaseRange(self.span(inner), self.expr(self.field(inner, "lower")),
                                                       self.expr(self.field(inner, "upper"))))
@@ -617,13 +624,13 @@ class _Lowerer:
             return A.Literal(sp, kind="string", value=self.parse_string(n), text=self.text(n))
         if t == "typed_literal":
             tp, val = self.field(n, "type"), self.field(n, "value")
-            inner = self.expr(val)
-            if not isinstance(inner, A.Literal):
+            lit = self.expr(val)
+            if not isinstance(lit, A.Literal):
                 raise _Skip
-            inner.type_prefix = self.text(tp).upper()
-            inner.span = sp
-            inner.text = self.text(n)
-            return inner
+            lit.type_prefix = self.text(tp).upper()
+            lit.span = sp
+            lit.text = self.text(n)
+            return lit
         if t == "direct_address":
             self.error(n, f"direct address {self.text(n)} in code: declare a located variable "
                           f"(name AT {self.text(n)} : type) and use its name")
@@ -688,7 +695,7 @@ def parse_source(text: str, filename: str = "<string>") -> tuple[A.SourceFile, l
 
 
 @contextmanager
-def recursion_headroom():
+def recursion_headroom() -> Iterator[None]:
     """Room for the recursion along a long flat expression chain (see RECURSION_HEADROOM)."""
     old = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old, RECURSION_HEADROOM))

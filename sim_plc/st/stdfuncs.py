@@ -4,6 +4,8 @@ take the type of their context when called on literals, and the C function MatIE
 calls for each numeric one (the compiler calls the same, from libm)."""
 from __future__ import annotations
 
+from collections.abc import Container
+
 # IEC function -> the C libm function behind it (for REAL MatIEC's C++ calls the float variant)
 LIBM = {"SQRT": "sqrt", "LN": "log", "LOG": "log10", "EXP": "exp", "SIN": "sin", "COS": "cos", "TAN": "tan",
         "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "EXPT": "pow"}
@@ -16,7 +18,7 @@ GENERIC = frozenset({"ABS", "MIN", "MAX", "LIMIT", "SEL", "MUX", "MOVE", "EXPT"}
 SELECTOR_ARGS = {"SEL": 1, "MUX": 1}
 
 
-def is_std_function(key: str, elementary) -> bool:
+def is_std_function(key: str, elementary: Container[str]) -> bool:
     """key (upper case) names a standard function; elementary: the type names conversions join."""
     if key in OTHERS or key in REAL_FUNCTIONS:
         return True

@@ -7,6 +7,7 @@ float64, TIME a duration (kept in integer milliseconds here).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Union
 
 from sim_plc.st import ast as A
 from sim_plc.st.addresses import Address
@@ -28,7 +29,7 @@ class Elem:
         return (1 << (self.bits - 1)) - 1 if self.signed else (1 << self.bits) - 1
 
 
-def _mk(*rows):
+def _mk(*rows: tuple) -> dict[str, Elem]:
     return {r[0]: Elem(*r) for r in rows}
 
 
@@ -48,7 +49,7 @@ UNSUPPORTED_ELEMENTARY = {"DATE", "TIME_OF_DAY", "TOD", "DATE_AND_TIME", "DT", "
 @dataclass
 class ArrayT:
     dims: list[tuple[int, int]]
-    elem: object
+    elem: StType
     name: str = "ARRAY"
 
     @property
@@ -62,7 +63,7 @@ class ArrayT:
 @dataclass
 class FieldInfo:
     name: str
-    type: object
+    type: StType
     init: A.Expr | None
 
 
@@ -84,10 +85,14 @@ class EnumT:
 @dataclass
 class FbT:
     name: str
-    pou: "PouInfo" = None
+    pou: PouInfo | None = None      # set once every POU header is known
 
 
-def type_bits(t) -> int | None:
+# what a declaration resolves to
+StType = Union[Elem, ArrayT, StructT, EnumT, FbT]
+
+
+def type_bits(t: StType | None) -> int | None:
     return t.bits if isinstance(t, Elem) and t.category != "STRING" else None
 
 
@@ -95,7 +100,7 @@ def type_bits(t) -> int | None:
 class VarInfo:
     name: str                 # as declared
     key: str                  # upper-case, IEC names are case-insensitive
-    type: object
+    type: StType
     section: str              # VAR, VAR_INPUT, VAR_OUTPUT, VAR_IN_OUT, VAR_TEMP, VAR_GLOBAL, VAR_EXTERNAL, RETURN
     constant: bool = False
     retain: bool = False
@@ -110,9 +115,9 @@ class PouInfo:
     name: str
     key: str
     kind: str                 # PROGRAM, FUNCTION_BLOCK, FUNCTION
-    pou: A.Pou | None
+    pou: A.Pou
     vars: dict[str, VarInfo] = field(default_factory=dict)
-    return_type: object = None
+    return_type: StType | None = None
     builtin: bool = False     # a standard FB from the soft PLC's library
 
     def params(self, *sections: str) -> list[VarInfo]:
@@ -127,7 +132,11 @@ class Callee:
     instance: VarInfo | None = None
 
 
-def type_name(t) -> str:
+# a POU's variables (or the globals) by upper-case name
+Scope = dict[str, VarInfo]
+
+
+def type_name(t: StType | None) -> str:
     if isinstance(t, ArrayT):
         dims = ", ".join(f"{lo}..{hi}" for lo, hi in t.dims)
         return f"ARRAY[{dims}] OF {type_name(t.elem)}"
