@@ -26,6 +26,7 @@ import secrets
 import sqlite3
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,15 +89,17 @@ def role_allows(role: str, needed: str) -> bool:
     return ROLES.index(role) >= ROLES.index(needed)
 
 
-def check_new_account(name, password, role) -> None:
+def check_new_account(name: object, password: object, role: object) -> tuple[str, str, str]:
+    """Name, password and role of a new account, or AccountError (the values come from JSON: any type)."""
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         raise AccountError("name", f"name: {name!r} is not 1-32 of a-z 0-9 _ . - starting with a letter")
     if not isinstance(password, str) or not MIN_PASSWORD <= len(password) <= MAX_PASSWORD:
         raise AccountError("password", f"password: {MIN_PASSWORD} to {MAX_PASSWORD} characters")
     if password.lower() == name:
         raise AccountError("password", "password: not the account's name")
-    if role not in ROLES:
+    if not isinstance(role, str) or role not in ROLES:
         raise AccountError("role", f"role: {role!r} is not one of {', '.join(ROLES)}")
+    return name, password, role
 
 
 @dataclass
@@ -112,7 +115,7 @@ class Session:
 class Accounts:
     """Accounts in SQLite (thread-safe), sessions in memory."""
 
-    def __init__(self, path: Path | str, clock=time.time):
+    def __init__(self, path: Path | str, clock: Callable[[], float] = time.time):
         self.path = Path(path)
         self.clock = clock
         self._lock = threading.Lock()
@@ -136,8 +139,8 @@ class Accounts:
             rows = self._db.execute("SELECT name, role, created_at, locked_until FROM accounts ORDER BY name")
             return [{"name": n, "role": r, "created_at": c, "locked": lu > now} for n, r, c, lu in rows]
 
-    def create(self, name, password, role) -> None:
-        check_new_account(name, password, role)
+    def create(self, name: object, password: object, role: object) -> None:
+        name, password, role = check_new_account(name, password, role)
         stored = hash_password(password)
         with self._lock:
             try:
@@ -148,23 +151,24 @@ class Accounts:
                 raise AccountError("name", f"name: an account {name!r} exists") from None
             self.setup_token = None            # an account exists, however it was made: setup is over
 
-    def create_first(self, name, password, setup_token) -> Session:
+    def create_first(self, name: object, password: object, setup_token: object) -> Session:
         """The first account, an admin, made with the one-time setup token; logged in at once."""
         if self.setup_token is None or not self.empty():
             raise AccountError("token", "setup is done: an account exists, log in")
         if not isinstance(setup_token, str) or not hmac.compare_digest(setup_token, self.setup_token):
             raise AccountError("token", "token: not this gateway's setup token (see its console)")
         self.create(name, password, "admin")
+        assert isinstance(name, str)        # create took it
         return self._new_session(name, "admin")
 
-    def unlock(self, name: str) -> None:
+    def unlock(self, name: object) -> None:
         with self._lock, self._db:
             if self._db.execute("UPDATE accounts SET failed = 0, locked_until = 0 WHERE name = ?",
                                 (name,)).rowcount == 0:
                 raise AccountError("name", f"name: no account {name!r}")
 
     # ------------------------------------------------------------ logins and sessions
-    def login(self, name, password) -> Session:
+    def login(self, name: object, password: object) -> Session:
         if not isinstance(name, str) or not isinstance(password, str) or len(password) > MAX_PASSWORD:
             raise LoginRefused("wrong name or password")
         with self._lock:

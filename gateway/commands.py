@@ -90,11 +90,11 @@ BUILD_VAR = "st_build_id"              # the build id the program publishes (spr
 BUILD_ALARM = "GW_BUILD_MISMATCH"      # the gateway's own alarm: the PLC runs another build than the map's
 
 
-def fmt_build(value) -> str:
+def fmt_build(value: int | None) -> str:
     return "none" if value is None else f"16#{int(value):08X}"
 
 
-def build_check(exchange: ExchangeMap, plc_value) -> str | None:
+def build_check(exchange: ExchangeMap, plc_value: int | None) -> str | None:
     """Why setpoints must not be written to a PLC publishing `plc_value`; None when they may."""
     if exchange.build_id is None:
         return None                    # a map without a build id (a program that declares none) checks nothing
@@ -114,7 +114,7 @@ def status_names(vocab: Vocabulary, exchange: ExchangeMap | None = None) -> list
             *vocab.settings.values(), *vocab.totals.values(), *(n for s in SIDES for n in vocab.sections[s])]
 
 
-def _name_of(codes: dict[str, int], value) -> str:
+def _name_of(codes: dict[str, int], value: object) -> str:
     return next((k for k, v in codes.items() if v == value), f"unknown ({value})")
 
 
@@ -128,11 +128,11 @@ def decode_status(values: dict, exchange: ExchangeMap, vocab: Vocabulary) -> dic
     bad = sorted(n for n, v in values.items() if isinstance(v, float) and not math.isfinite(v))
     values = {n: (None if n in bad else v) for n, v in values.items()}
 
-    def scaled(name: str, factor: float, digits: int):
+    def scaled(name: str, factor: float, digits: int) -> float | None:
         v = values[name]
         return None if v is None else round(v * factor, digits)
     status = exchange.status_names(values["st_status"])
-    totals: dict[str, dict[str, float]] = {}
+    totals: dict[str, dict[str, float | None]] = {}
     for (mode, side), name in vocab.totals.items():
         totals.setdefault(mode, {})[side] = scaled(name, 1.0, 3)
     return {
@@ -156,7 +156,7 @@ def decode_status(values: dict, exchange: ExchangeMap, vocab: Vocabulary) -> dic
     }
 
 
-def parse_command(body, vocab: Vocabulary) -> dict[str, object]:
+def parse_command(body: object, vocab: Vocabulary) -> dict[str, float]:
     """A command from the HMI as map variables to write; anything unknown or out of range is refused."""
     if not isinstance(body, dict):
         raise CommandError("body", f"body: a command is a JSON object with some of {', '.join(COMMAND_FIELDS)}")
@@ -165,7 +165,7 @@ def parse_command(body, vocab: Vocabulary) -> dict[str, object]:
             raise CommandError(key, f"unknown field {key!r} (known: {', '.join(COMMAND_FIELDS)})")
     if not body:
         raise CommandError("body", f"body: empty command: give at least one of {', '.join(COMMAND_FIELDS)}")
-    out: dict[str, object] = {}
+    out: dict[str, float] = {}
     for field, var, codes in (("mode", "cmd_mode", vocab.modes), ("source", "cmd_source", vocab.sources)):
         if field in body:
             value = body[field]

@@ -33,7 +33,7 @@ import threading
 import time
 from http.cookies import CookieError, SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NoReturn
 from urllib.parse import parse_qs, unquote, urlsplit
 
 from gateway.accounts import AccountError, LoginRefused, Session, role_allows
@@ -79,18 +79,18 @@ class Refused(Exception):
         self.code, self.field, self.headers = code, field, headers or {}
 
 
-def handler_for(service: GatewayService):
+def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
     accounts = service.accounts
 
     class Handler(BaseHTTPRequestHandler):
         server_version = "sprayer-gateway"
 
-        def log_message(self, format, *args):      # noqa: A002 - quiet: the HMI polls 4 times a second
+        def log_message(self, format: str, *args: object) -> None:      # noqa: A002 - quiet: the HMI polls 4 times a second
             pass
 
         timeout = SOCKET_TIMEOUT_S
 
-        def setup(self):
+        def setup(self) -> None:
             super().setup()
             if isinstance(self.connection, ssl.SSLSocket):
                 self.connection.do_handshake()
@@ -107,7 +107,7 @@ def handler_for(service: GatewayService):
             if self.command != "HEAD":
                 self.wfile.write(body)
 
-        def _json(self, code: int, obj, headers: dict | None = None) -> None:
+        def _json(self, code: int, obj: object, headers: dict | None = None) -> None:
             self._send(code, json.dumps(_finite(obj), allow_nan=False).encode(), "application/json", headers)
 
         def _error(self, code: int, message: str, field: str | None = None, headers: dict | None = None) -> None:
@@ -153,7 +153,7 @@ def handler_for(service: GatewayService):
                 raise Refused(403, f"needs the {role} role ({session.user} is {session.role})")
             return session
 
-        def _body(self):
+        def _body(self) -> Any:
             ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
             if ctype != "application/json":
                 raise Refused(415, f"Content-Type {ctype or 'none'!r}: a request body is application/json", "body")
@@ -184,7 +184,7 @@ def handler_for(service: GatewayService):
             if "\x00" in unquote(self.path) or any(ord(c) < 0x20 for c in unquote(self.path)):
                 raise Refused(400, "path: a control character (NUL ...) is in it")
 
-        def handle_one_request(self):
+        def handle_one_request(self) -> None:
             """Whatever goes wrong in a handler, the client gets an answer that says so."""
             try:
                 super().handle_one_request()
@@ -197,7 +197,7 @@ def handler_for(service: GatewayService):
                 except OSError:
                     pass
 
-        def do_GET(self):
+        def do_GET(self) -> None:
             url = urlsplit(self.path)
             try:
                 self._check_path()
@@ -237,7 +237,7 @@ def handler_for(service: GatewayService):
             return int(raw)
 
         # ------------------------------------------------------------ POST
-        def do_POST(self):
+        def do_POST(self) -> None:
             try:
                 self._check_path()
             except Refused as exc:
@@ -262,7 +262,7 @@ def handler_for(service: GatewayService):
                 service.audit(action, detail, False, f"{exc.code}: {exc}", self._actor(session))
                 return self._error(exc.code, str(exc), exc.field, exc.headers)
 
-        def _post_command(self, session: Session, body):
+        def _post_command(self, session: Session, body: Any) -> None:
             try:
                 written = service.command(body, self._actor(session))
             except CommandError as exc:
@@ -275,7 +275,7 @@ def handler_for(service: GatewayService):
                 return self._error(502, str(exc))
             return self._json(200, {"ok": True, "written": written})
 
-        def _post_login(self, _session, body):
+        def _post_login(self, _session: Session | None, body: Any) -> None:
             name = body.get("name") if isinstance(body, dict) else None
             password = body.get("password") if isinstance(body, dict) else None
             try:
@@ -287,7 +287,7 @@ def handler_for(service: GatewayService):
             return self._json(200, {"user": session.user, "role": session.role, "csrf": session.csrf},
                               self._cookie(session))
 
-        def _post_setup(self, _session, body):
+        def _post_setup(self, _session: Session | None, body: Any) -> None:
             if not isinstance(body, dict):
                 raise Refused(400, "body: {\"token\", \"name\", \"password\"}", "body")
             try:
@@ -298,12 +298,12 @@ def handler_for(service: GatewayService):
             return self._json(200, {"user": session.user, "role": session.role, "csrf": session.csrf},
                               self._cookie(session))
 
-        def _post_logout(self, session: Session, _body):
+        def _post_logout(self, session: Session, _body: Any) -> None:
             accounts.logout(session.token)
             service.audit("logout", {}, True, None, self._actor(session))
             return self._json(200, {"ok": True}, self._cookie(None))
 
-        def _post_account(self, session: Session, body):
+        def _post_account(self, session: Session, body: Any) -> None:
             if not role_allows(session.role, "admin"):
                 raise Refused(403, f"accounts: needs the admin role ({session.user} is {session.role})")
             if not isinstance(body, dict):
@@ -315,7 +315,7 @@ def handler_for(service: GatewayService):
             service.audit("account", _without_password(body), True, None, self._actor(session))
             return self._json(200, {"ok": True, "accounts": accounts.list()})
 
-        def _post_unlock(self, session: Session, body):
+        def _post_unlock(self, session: Session, body: Any) -> None:
             if not role_allows(session.role, "admin"):
                 raise Refused(403, f"accounts: needs the admin role ({session.user} is {session.role})")
             try:
@@ -350,12 +350,12 @@ def secrets_equal(a: str, b: str) -> bool:
     return hmac.compare_digest(a.encode(), b.encode())
 
 
-def _without_password(body):
+def _without_password(body: object) -> object:
     """What the log keeps of a login or account request: never the password."""
     return {k: v for k, v in body.items() if k != "password"} if isinstance(body, dict) else body
 
 
-def parse_json(raw: bytes):
+def parse_json(raw: bytes) -> Any:
     """A request body: UTF-8 JSON, finite numbers, at most MAX_JSON_DEPTH deep; else Refused(400)."""
     try:
         text = raw.decode("utf-8")
@@ -376,7 +376,7 @@ def parse_json(raw: bytes):
     if deepest > MAX_JSON_DEPTH:
         raise Refused(400, f"body: nested {deepest} deep, at most {MAX_JSON_DEPTH}", "body")
 
-    def no_constant(name):
+    def no_constant(name: str) -> NoReturn:
         raise ValueError(f"{name} is not a JSON number")
     try:
         return json.loads(text, parse_constant=no_constant)
@@ -384,7 +384,7 @@ def parse_json(raw: bytes):
         raise Refused(400, f"body: not JSON: {exc}", "body") from None
 
 
-def _finite(obj):
+def _finite(obj: object) -> object:
     """NaN and infinities as null, so every answer is JSON (the status names them in not_finite)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
@@ -402,7 +402,7 @@ class Server(ThreadingHTTPServer):
     request_queue_size = LISTEN_BACKLOG
     daemon_threads = True
 
-    def __init__(self, address, handler):
+    def __init__(self, address: tuple[str, int], handler: type[BaseHTTPRequestHandler]):
         self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
         self._deadlines: dict[socket.socket, float] = {}
         self._deadlines_lock = threading.Lock()
@@ -411,7 +411,7 @@ class Server(ThreadingHTTPServer):
         self._reaper = threading.Thread(target=self._reap, name="gateway-http-reaper", daemon=True)
         self._reaper.start()
 
-    def process_request(self, request, client_address):
+    def process_request(self, request: Any, client_address: Any) -> None:
         if not self._slots.acquire(blocking=False):
             body = b'{"error": "too many open connections: try again"}'
             try:
@@ -430,18 +430,18 @@ class Server(ThreadingHTTPServer):
             self._release(request)
             raise
 
-    def process_request_thread(self, request, client_address):
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
         try:
             super().process_request_thread(request, client_address)
         finally:
             self._release(request)
 
-    def _release(self, request) -> None:
+    def _release(self, request: Any) -> None:
         with self._deadlines_lock:
             if self._deadlines.pop(request, None) is not None:
                 self._slots.release()
 
-    def handle_error(self, request, client_address):
+    def handle_error(self, request: Any, client_address: Any) -> None:
         pass                  # handle_one_request answers what it can; a vanished client needs no traceback
 
     def _reap(self) -> None:

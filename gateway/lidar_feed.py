@@ -10,13 +10,13 @@ import numpy as np
 
 from gateway.canopy.params import CanopyParams
 from gateway.canopy.projection import ScanProjector, beam_trig
-from typing import Protocol
+from typing import Mapping, Protocol
 
 from gateway.setpoints import Boom, SectionSetpoints, section_setpoints
 
 
 class Writer(Protocol):
-    def write(self, values: dict[str, object]) -> None: ...
+    def write(self, values: Mapping[str, float]) -> None: ...
 
 
 class LidarFeed:

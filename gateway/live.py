@@ -58,6 +58,7 @@ class LiveSensors:
     def _gnss_loop(self) -> None:
         while not self._stop.is_set():
             try:
+                assert self.gnss is not None        # the loop runs only with a receiver
                 fixes = self.gnss.poll()
                 with self._track_lock:
                     for f in fixes:

@@ -91,7 +91,7 @@ class Logbook:
                                (self.plc_run,))
         return [Gap(*r) for r in rows]
 
-    def add_command(self, action: str, detail, accepted: bool, reason: str | None = None, *,
+    def add_command(self, action: str, detail: object, accepted: bool, reason: str | None = None, *,
                     user: str | None = None, role: str | None = None, client: str | None = None,
                     at: float | None = None) -> None:
         with self.db:

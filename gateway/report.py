@@ -6,10 +6,10 @@ can be recomputed from the equations it names.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 from gateway.savings import (DEFAULT_K_L_PER_M3, DEFAULT_ROW_SPACING_M, DEFAULT_ROW_WIDTH_M,
-                             side_savings)
+                             SideSavings, side_savings)
 
 SIDES = ("right", "left")
 
@@ -30,7 +30,7 @@ class SurveyReport:
     displacement_m: float
     k_l_per_m3: float
     row_width_m: float
-    sides: dict                      # side -> SideSavings
+    sides: dict[str, SideSavings]    # side -> its figures
     trees_unplaced: int = 0
     notes: tuple[str, ...] = ()
     extra: dict = field(default_factory=dict)   # e.g. GNSS statistics, input paths
@@ -77,7 +77,7 @@ def report_to_json(r: SurveyReport) -> dict:
     }
 
 
-def _f(v, digits=2) -> str:
+def _f(v: float | None, digits: int = 2) -> str:
     if v is None:
         return "n/a"
     return f"{v:.{digits}f}" if digits else f"{v:.0f}"
@@ -87,10 +87,10 @@ def report_to_markdown(r: SurveyReport) -> str:
     R, L = r.sides["right"], r.sides["left"]
     planted = r.facts.planted_trees or {}
 
-    def row(group: str, label: str, get, digits=2) -> str:
+    def row(group: str, label: str, get: Callable[[SideSavings], float | None], digits: int = 2) -> str:
         return f"| {group} | {label} | {_f(get(R), digits)} | {_f(get(L), digits)} |"
 
-    def fact(v):  # a field fact has the same value on both sides
+    def fact(v: float | None) -> Callable[[SideSavings], float | None]:  # a field fact: the same on both sides
         return lambda s: v
 
     lines = [

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 DEFAULT_K_L_PER_M3 = 0.033   # unit canopy volume: litres per m3 of canopy (seed ref. 20)
 DEFAULT_ROW_WIDTH_M = 1.5    # seed Table 1: 522.91 m3 = 3.79 m * RW * 92 m gives RW = 1.50 m
@@ -67,7 +68,7 @@ def saving_percent(v_l: float, reference_l: float) -> float:
     return (1.0 - v_l / reference_l) * 100.0
 
 
-def displacement_with_trees_m(start_m, end_m) -> float:
+def displacement_with_trees_m(start_m: ArrayLike, end_m: ArrayLike) -> float:
     """DWT: length of the union of the trees' [start, end] spans (overlaps counted once)."""
     s, e = np.asarray(start_m, float), np.asarray(end_m, float)
     if s.shape != e.shape:
@@ -87,7 +88,7 @@ def displacement_with_trees_m(start_m, end_m) -> float:
     return total
 
 
-def mean_spacing_m(center_m) -> float | None:
+def mean_spacing_m(center_m: ArrayLike) -> float | None:
     """Mean distance between consecutive tree centres; None for fewer than two trees."""
     c = np.sort(np.asarray(center_m, float))
     return float(np.mean(np.diff(c))) if c.size >= 2 else None
@@ -116,7 +117,8 @@ class SideSavings:
     notes: tuple[str, ...] = ()
 
 
-def side_savings(heights_m, volumes_m3, start_m, end_m, center_m, displacement_m: float,
+def side_savings(heights_m: ArrayLike, volumes_m3: ArrayLike, start_m: ArrayLike, end_m: ArrayLike, center_m: ArrayLike,
+                 displacement_m: float,
                  k: float = DEFAULT_K_L_PER_M3, row_width_m: float = DEFAULT_ROW_WIDTH_M,
                  row_spacing_m: float = DEFAULT_ROW_SPACING_M, row_height_m: float | None = None) -> SideSavings:
     """Table 1 for one side from its trees (arrays) and the displacement D.
@@ -143,10 +145,10 @@ def side_savings(heights_m, volumes_m3, start_m, end_m, center_m, displacement_m
     v_onoff = spray_on_off_l(k, rh, row_width_m, dwt) if rh is not None else None
     v_tree = spray_tree_volume_l(k, tv)
 
-    def per_ha(v):
+    def per_ha(v: float | None) -> float | None:
         return litres_per_hectare(v, ca) if v is not None and ca > 0 else None
 
-    def saving(v):
+    def saving(v: float | None) -> float | None:
         return saving_percent(v, v_on) if v is not None and v_on else None
 
     if v_on == 0.0:

@@ -15,7 +15,7 @@ import threading
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from gateway.accounts import Accounts, role_allows
 from gateway.commands import (ADMIN_FIELDS, BUILD_ALARM, BUILD_VAR, LOCAL, Actor, BuildMismatch, CommandError,
@@ -71,10 +71,10 @@ class GatewayService:
         self._state_lock = threading.Lock()
         self._snapshot: dict | None = None
         self._link_state = {"link": "connecting", "link_error": None, "link_since": time.time()}
-        self._heartbeat: tuple[int, float] | None = None   # last value, when it last changed (monotonic)
+        self._heartbeat: tuple[int, float | None] | None = None   # last value, when it last changed (monotonic)
         # why writes are refused: until a scan has read the PLC's build id, and while it differs
         self._build_refusal: str | None = "the PLC's build id is not read yet"
-        self._log = {"last_seq": 0, "records_stored": 0, "gaps": 0, "error": None}
+        self._log: dict[str, Any] = {"last_seq": 0, "records_stored": 0, "gaps": 0, "error": None}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._httpd = Server((host, port), handler_for(self))
@@ -119,10 +119,10 @@ class GatewayService:
             self._thread.join(5)
         self.accounts.close()
 
-    def __enter__(self):
+    def __enter__(self) -> "GatewayService":
         return self.start()
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.stop()
 
     # ------------------------------------------------------------ the PLC thread
@@ -165,6 +165,7 @@ class GatewayService:
                         resume = None
                     reader = FlowLogReader(link, last_seq=reader.last_seq if reader is not None else 0,
                                            resume=resume, on_restart=book.new_run)
+                assert reader is not None          # made with the link
                 t0 = time.monotonic()
                 try:
                     with self._link_lock:
@@ -229,7 +230,7 @@ class GatewayService:
             return {**out, "plc_running": False}
         return {**out, **snap, "age_s": round(time.time() - snap["updated_at"], 3)}
 
-    def command(self, body, actor: Actor = LOCAL) -> dict[str, object]:
+    def command(self, body: object, actor: Actor = LOCAL) -> dict[str, float]:
         """Validate, check the actor's role, write, and log it either way;
         raises CommandError, Forbidden, LinkDown or PlcLinkError."""
         try:
@@ -246,7 +247,7 @@ class GatewayService:
         self.audit("command", body, True, None, actor)
         return values
 
-    def audit(self, action: str, detail, accepted: bool, reason: str | None, actor: Actor) -> None:
+    def audit(self, action: str, detail: object, accepted: bool, reason: str | None, actor: Actor) -> None:
         """One line of the command log (its own connection: this runs in an HTTP thread)."""
         book = Logbook(self.logbook_path)
         try:
@@ -262,7 +263,7 @@ class GatewayService:
             book.close()
         return {"since": since_id, "commands": entries, "next_since": entries[-1]["id"] if entries else since_id}
 
-    def write(self, values: dict[str, object]) -> None:
+    def write(self, values: Mapping[str, float]) -> None:
         """Write through the service's one link (the live LiDAR feed uses this);
         raises LinkDown while there is no link."""
         if not self._link_lock.acquire(timeout=LOCK_WAIT_S):

@@ -40,7 +40,7 @@ def self_signed(folder: Path | str, names: list[str]) -> tuple[Path, Path]:
         return cert_path, key_path
     folder.mkdir(parents=True, exist_ok=True)
     key = ec.generate_private_key(ec.SECP256R1())
-    sans = []
+    sans: list[x509.GeneralName] = []
     for n in names:
         try:
             sans.append(x509.IPAddress(ipaddress.ip_address(n)))

@@ -81,7 +81,7 @@ def _log_distance(log: ScanLog) -> np.ndarray:
 
 
 def process_log(log: ScanLog, params: CanopyParams = CanopyParams(),
-                progress: Callable[[int], None] | None = None) -> CanopyResult:
+                progress: Callable[[int], object] | None = None) -> CanopyResult:
     """All trees of a log, vectorised over the whole array (in chunks of CHUNK_SCANS scans)."""
     d = _log_distance(log)
     t = np.asarray(log.t_s, float)

@@ -7,12 +7,13 @@ position, clockwise from true north. atan2 (not atan) gives the right quadrant.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 EARTH_RADIUS_M = 6371008.8  # mean radius; only used to measure distance along the track
 DEFAULT_BASELINE_M = 5.0    # at 6 km/h this spans 3 s: stable against a few cm of GNSS noise
 
 
-def bearing_deg(lat1, lon1, lat2, lon2) -> np.ndarray:
+def bearing_deg(lat1: ArrayLike, lon1: ArrayLike, lat2: ArrayLike, lon2: ArrayLike) -> np.ndarray:
     """Equations 1-4, degrees in [0, 360); NaN where the two points coincide."""
     p1, p2 = np.radians(np.asarray(lat1, float)), np.radians(np.asarray(lat2, float))
     dlon = np.radians(np.asarray(lon2, float) - np.asarray(lon1, float))
@@ -22,7 +23,7 @@ def bearing_deg(lat1, lon1, lat2, lon2) -> np.ndarray:
     return np.where((x == 0.0) & (y == 0.0), np.nan, b)
 
 
-def haversine_m(lat1, lon1, lat2, lon2) -> np.ndarray:
+def haversine_m(lat1: ArrayLike, lon1: ArrayLike, lat2: ArrayLike, lon2: ArrayLike) -> np.ndarray:
     p1, p2 = np.radians(np.asarray(lat1, float)), np.radians(np.asarray(lat2, float))
     dp = p2 - p1
     dl = np.radians(np.asarray(lon2, float) - np.asarray(lon1, float))
@@ -30,7 +31,7 @@ def haversine_m(lat1, lon1, lat2, lon2) -> np.ndarray:
     return 2.0 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
 
 
-def along_track_m(lat, lon) -> np.ndarray:
+def along_track_m(lat: ArrayLike, lon: ArrayLike) -> np.ndarray:
     """Cumulative distance along the fixes, starting at 0."""
     lat, lon = np.asarray(lat, float), np.asarray(lon, float)
     if lat.size == 0:
@@ -38,7 +39,7 @@ def along_track_m(lat, lon) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(haversine_m(lat[:-1], lon[:-1], lat[1:], lon[1:]))])
 
 
-def smoothed_bearing_deg(lat, lon, baseline_m: float = DEFAULT_BASELINE_M) -> np.ndarray:
+def smoothed_bearing_deg(lat: ArrayLike, lon: ArrayLike, baseline_m: float = DEFAULT_BASELINE_M) -> np.ndarray:
     """Bearing at each fix over a window of baseline_m of track centred on it.
 
     The "previous" and "actual" positions of equations 1-4 are the centroids of the fixes
@@ -72,7 +73,7 @@ def smoothed_bearing_deg(lat, lon, baseline_m: float = DEFAULT_BASELINE_M) -> np
     return bearing_deg(lat1, lon1, lat2, lon2)
 
 
-def mean_angle_deg(a_deg, b_deg, w) -> np.ndarray:
+def mean_angle_deg(a_deg: ArrayLike, b_deg: ArrayLike, w: ArrayLike) -> np.ndarray:
     """Angles interpolated as unit vectors: (1-w)*a + w*b on the circle, degrees [0, 360)."""
     a, b = np.radians(np.asarray(a_deg, float)), np.radians(np.asarray(b_deg, float))
     w = np.asarray(w, float)

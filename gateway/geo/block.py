@@ -19,6 +19,7 @@ import numpy as np
 
 from gateway.geo.georef import PlacedTree
 from gateway.geo.track import Track
+from gateway.geo.utm import UtmFrame
 
 DEFAULT_MIN_PASS_M = 10.0
 DEFAULT_MAX_TURN_DEG = 6.0
@@ -52,7 +53,7 @@ def split_passes(track: Track, min_pass_m: float = DEFAULT_MIN_PASS_M, max_turn_
     moving = track.speed_mps > 0.1
     straight = (np.abs(ahead - behind) <= max_turn_deg) & moving
     edges = np.diff(np.concatenate([[0], straight.view(np.int8), [0]]))
-    out = []
+    out: list[Pass] = []
     for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1):
         length = float(d[b] - d[a])
         if length >= min_pass_m:
@@ -72,7 +73,7 @@ class BlockTree:
     north_m: float
     height_m: float
     volume_m3: float             # both faces
-    section_volumes_m3: tuple[float, float, float]
+    section_volumes_m3: tuple[float, ...]   # bottom, middle, top (m3), both faces
     length_m: float
     face_volumes_m3: tuple[float, ...]   # per face seen (m3), the measured half of the canopy
     passes: tuple[int, ...]      # the passes that saw it
@@ -93,6 +94,7 @@ class BlockTree:
 
 def _face(p: PlacedTree, across_e: float, across_n: float) -> int:
     """+1 if the sensor saw the tree from the +across side, else -1."""
+    assert p.heading_deg is not None        # only placed trees are fused
     h = np.radians(p.heading_deg + (90.0 if p.tree.side == "right" else -90.0))   # sensor -> tree
     return 1 if -(np.sin(h) * across_e + np.cos(h) * across_n) > 0 else -1
 
@@ -107,7 +109,7 @@ def fuse_passes(per_pass: Sequence[Sequence[PlacedTree]], row_heading_deg: float
     n = np.array([p.north_m for _, p in dets])
     parent = list(range(len(dets)))
 
-    def root(i):
+    def root(i: int) -> int:
         while parent[i] != i:
             parent[i] = parent[parent[i]]
             i = parent[i]
@@ -167,7 +169,7 @@ def assign_rows(trees: Sequence[BlockTree], row_heading_deg: float, row_gap_m: f
         ids = ids[np.argsort(along[ids])]
         a0 = along[ids[0]]
         for k, i in enumerate(ids):
-            t = trees[i]
+            t = trees[int(i)]
             c = float(along[i] - a0)
             out.append(BlockTree(k, r, t.east_m, t.north_m, t.height_m, t.volume_m3, t.section_volumes_m3,
                                  t.length_m, t.face_volumes_m3, t.passes, t.t_center_s, c - t.length_m / 2.0,
@@ -175,7 +177,7 @@ def assign_rows(trees: Sequence[BlockTree], row_heading_deg: float, row_gap_m: f
     return out
 
 
-def block_placed(trees: Sequence[BlockTree], frame) -> list[PlacedTree]:
+def block_placed(trees: Sequence[BlockTree], frame: UtmFrame) -> list[PlacedTree]:
     """The fused trees as PlacedTree records for the maps (gateway.geo.maps)."""
     if not trees:
         return []

@@ -13,14 +13,15 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gateway.geo.track import DEFAULT_MAX_GAP_S, Track
 
 SIDE_SIGN = {"right": 1.0, "left": -1.0}
 
 
-def offset_positions(east_m, north_m, grid_heading_deg, side_sign, lateral_m,
-                     forward_m=0.0) -> tuple[np.ndarray, np.ndarray]:
+def offset_positions(east_m: ArrayLike, north_m: ArrayLike, grid_heading_deg: ArrayLike, side_sign: ArrayLike,
+                     lateral_m: ArrayLike, forward_m: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Equations 5 and 6: sprayer position plus d rotated by heading +90 (right) or -90 (left).
 
     forward_m shifts the sensor along the heading first (antenna-to-LiDAR lever arm).

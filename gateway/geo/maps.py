@@ -11,9 +11,10 @@ import base64
 import io
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
@@ -46,7 +47,7 @@ def metres_per_degree(lat_deg: float) -> tuple[float, float]:
     return m_lat, m_lon
 
 
-def map_bounds(lat_deg, lon_deg, margin_m: float = 5.0) -> MapBounds:
+def map_bounds(lat_deg: ArrayLike, lon_deg: ArrayLike, margin_m: float = 5.0) -> MapBounds:
     """Box around every point plus a margin; lat_up/lon_up is the north-east corner."""
     lat, lon = np.asarray(lat_deg, float), np.asarray(lon_deg, float)
     ok = np.isfinite(lat) & np.isfinite(lon)
@@ -73,8 +74,8 @@ def _png(fig: Figure, transparent: bool = False) -> bytes:
     return buf.getvalue()
 
 
-def overlay_png(bounds: MapBounds, track_lat, track_lon, placed: Sequence[PlacedTree], values,
-                vrange=SECTION_RANGE_M3, px_per_m: float = 10.0) -> bytes:
+def overlay_png(bounds: MapBounds, track_lat: ArrayLike, track_lon: ArrayLike, placed: Sequence[PlacedTree],
+                values: Sequence[float] | np.ndarray, vrange: tuple[float, float] = SECTION_RANGE_M3, px_per_m: float = 10.0) -> bytes:
     """The JSON map's image: track and trees only, exactly filling the bounds."""
     m_lat, m_lon = metres_per_degree(0.5 * (bounds.lat_up + bounds.lat_down))
     w_m = (bounds.lon_up - bounds.lon_down) * m_lon
@@ -92,6 +93,7 @@ def overlay_png(bounds: MapBounds, track_lat, track_lon, placed: Sequence[Placed
     for p, v in zip(placed, values):
         if not p.placed:
             continue
+        assert p.lon_deg is not None and p.lat_deg is not None      # placed
         r = max(p.tree.length_m, 0.2) / 2.0
         ax.add_patch(Ellipse((p.lon_deg, p.lat_deg), 2 * r / m_lon, 2 * r / m_lat,
                              facecolor=cmap(norm(v)), edgecolor="none"))
@@ -120,8 +122,9 @@ def decode_map_png(doc: dict) -> bytes:
     return base64.b64decode(doc["map"].split(",", 1)[1])
 
 
-def figure_png(title: str, track_east, track_north, placed: Sequence[PlacedTree], values,
-               vrange=SECTION_RANGE_M3, label: str = "volume (m3)") -> bytes:
+def figure_png(title: str, track_east: Sequence[float] | np.ndarray, track_north: Sequence[float] | np.ndarray,
+               placed: Sequence[PlacedTree], values: Sequence[float] | np.ndarray, vrange: tuple[float, float] = SECTION_RANGE_M3,
+               label: str = "volume (m3)") -> bytes:
     """A map for people: metres from the track start, a colour bar, over-range trees counted."""
     e0, n0 = float(track_east[0]), float(track_north[0])
     fig = Figure(figsize=(8, 7), dpi=110)
@@ -130,6 +133,7 @@ def figure_png(title: str, track_east, track_north, placed: Sequence[PlacedTree]
     cmap, norm = colormaps[VOLUME_CMAP], Normalize(*vrange)
     shown = [(p, v) for p, v in zip(placed, values) if p.placed]
     for p, v in shown:
+        assert p.east_m is not None and p.north_m is not None       # placed
         r = max(p.tree.length_m, 0.2) / 2.0
         ax.add_patch(Circle((p.east_m - e0, p.north_m - n0), r, facecolor=cmap(norm(v)), edgecolor="0.2", lw=0.4))
     ax.set_aspect("equal", adjustable="datalim")
@@ -149,12 +153,13 @@ def figure_png(title: str, track_east, track_north, placed: Sequence[PlacedTree]
     return _png(fig)
 
 
-def geojson(track_t, track_lat, track_lon, placed: Sequence[PlacedTree]) -> dict:
+def geojson(track_t: Sequence[float] | np.ndarray, track_lat: Sequence[float] | np.ndarray,
+            track_lon: Sequence[float] | np.ndarray, placed: Sequence[PlacedTree]) -> dict:
     """RFC 7946 FeatureCollection: the track as a LineString, each tree a Point (null if unplaced)."""
-    def r(x):
+    def r(x: float) -> float:
         return round(float(x), 8)   # 1e-8 deg is about 1 mm
 
-    features = []
+    features: list[dict[str, Any]] = []
     if len(track_lat) >= 2:
         features.append({
             "type": "Feature",
@@ -167,7 +172,8 @@ def geojson(track_t, track_lat, track_lon, placed: Sequence[PlacedTree]) -> dict
         b, m, top = t.section_volumes_m3
         features.append({
             "type": "Feature",
-            "geometry": {"type": "Point", "coordinates": [r(p.lon_deg), r(p.lat_deg)]} if p.placed else None,
+            "geometry": {"type": "Point", "coordinates": [r(p.lon_deg), r(p.lat_deg)]}
+            if p.lon_deg is not None and p.lat_deg is not None else None,   # None: unplaced
             "properties": {"kind": "tree", "side": t.side, "index": t.index, "placed": p.placed,
                            "height_m": t.height_m, "volume_m3": t.volume_m3, "volume_bottom_m3": b,
                            "volume_middle_m3": m, "volume_top_m3": top, "length_m": t.length_m,

@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class OdometryParams:
     max_rejected_run: int = 5     # this many fixes refused in a row: the filter lost the track, not a jump
 
 
-def position_sigma_m(quality, hdop=None, covariance_sigma_m=None) -> np.ndarray:
+def position_sigma_m(quality: ArrayLike, hdop: ArrayLike | None = None, covariance_sigma_m: ArrayLike | None = None) -> np.ndarray:
     """Per-fix 1-sigma per axis: the receiver's covariance when it gave one, else quality x HDOP."""
     q = np.atleast_1d(np.asarray(quality, int))
     base = np.array([BUDGET_BY_QUALITY[int(v)].sigma_m if int(v) in BUDGET_BY_QUALITY else SIGMA_UNKNOWN_M
@@ -116,7 +117,7 @@ class Odometer:
 
     def _transition(self, dt: float, bias_m: float, tau_s: float, fresh: bool) -> tuple[np.ndarray, np.ndarray]:
         key = (dt, bias_m, tau_s, fresh)
-        if key == self._last_key:     # fixes come at a steady rate: build F and Q once
+        if key == self._last_key and self._last_fq is not None:   # fixes come at a steady rate: F and Q once
             return self._last_fq
         F = np.eye(6)
         F[0, 2] = F[1, 3] = dt
@@ -137,6 +138,8 @@ class Odometer:
         """Move the state to time t, where a fix of this accuracy and quality arrives.
 
         Returns (F, x_pred, P_pred) for a smoother."""
+        if self.t is None:
+            raise ValueError("odometry: predict needs a first fix (start) to move from")
         dt = t - self.t
         if dt < 0:
             raise ValueError(f"odometry: fix at {t:.3f} s is older than the last one ({self.t:.3f} s)")
@@ -249,7 +252,8 @@ class OdometryTrack:
         return np.hypot(self.v_east_mps, self.v_north_mps)
 
 
-def _check(t, east, north, sigma, speed, quality, course):
+def _check(t: ArrayLike, east: ArrayLike, north: ArrayLike, sigma: ArrayLike, speed: ArrayLike | None, quality: ArrayLike | None,
+           course: ArrayLike | None) -> tuple[np.ndarray, ...]:
     arrays = [np.atleast_1d(np.asarray(a, float)) for a in (t, east, north, sigma)]
     n = arrays[0].size
     sp = np.full(n, np.nan) if speed is None else np.atleast_1d(np.asarray(speed, float))
@@ -266,7 +270,7 @@ def _check(t, east, north, sigma, speed, quality, course):
     return (*arrays, sp, qu, co)
 
 
-def along_path_m(t_s, east_m, north_m, speed_mps, knot_m: float = KNOT_M) -> np.ndarray:
+def along_path_m(t_s: ArrayLike, east_m: ArrayLike, north_m: ArrayLike, speed_mps: ArrayLike, knot_m: float = KNOT_M) -> np.ndarray:
     """Cumulative distance along a smoothed path, from 0.
 
     Chords between knots about knot_m apart (placed by the integral of the speed) carry the
@@ -296,22 +300,24 @@ def _empty() -> OdometryTrack:
     return OdometryTrack(z, z, z, z, z, z, z, np.zeros(0, bool))
 
 
-def filter_track(t_s, east_m, north_m, sigma_m, speed_mps=None, quality=None, grid_course_deg=None,
+def filter_track(t_s: ArrayLike, east_m: ArrayLike, north_m: ArrayLike, sigma_m: ArrayLike, speed_mps: ArrayLike | None = None,
+                 quality: ArrayLike | None = None, grid_course_deg: ArrayLike | None = None,
                  speed_sigma_mps: float = SPEED_SIGMA_MPS, params: OdometryParams = OdometryParams()
                  ) -> OdometryTrack:
     """The forward filter over a whole log: exactly what live use would have estimated."""
     return _run(t_s, east_m, north_m, sigma_m, speed_mps, quality, grid_course_deg, speed_sigma_mps, params, False)
 
 
-def smooth_track(t_s, east_m, north_m, sigma_m, speed_mps=None, quality=None, grid_course_deg=None,
+def smooth_track(t_s: ArrayLike, east_m: ArrayLike, north_m: ArrayLike, sigma_m: ArrayLike, speed_mps: ArrayLike | None = None,
+                 quality: ArrayLike | None = None, grid_course_deg: ArrayLike | None = None,
                  speed_sigma_mps: float = SPEED_SIGMA_MPS, params: OdometryParams = OdometryParams()
                  ) -> OdometryTrack:
     """Forward filter then Rauch-Tung-Striebel smoother: every estimate uses the whole log."""
     return _run(t_s, east_m, north_m, sigma_m, speed_mps, quality, grid_course_deg, speed_sigma_mps, params, True)
 
 
-def _run(t_s, east_m, north_m, sigma_m, speed_mps, quality, course, speed_sigma, params,
-         smooth: bool) -> OdometryTrack:
+def _run(t_s: ArrayLike, east_m: ArrayLike, north_m: ArrayLike, sigma_m: ArrayLike, speed_mps: ArrayLike | None, quality: ArrayLike | None,
+         course: ArrayLike | None, speed_sigma: float, params: OdometryParams, smooth: bool) -> OdometryTrack:
     t, e, n, sig, sp, qu, co = _check(t_s, east_m, north_m, sigma_m, speed_mps, quality, course)
     k = t.size
     if k == 0:
@@ -337,7 +343,7 @@ def _run(t_s, east_m, north_m, sigma_m, speed_mps, quality, course, speed_sigma,
     if smooth:
         x, P = xf.copy(), Pf.copy()
         # the smoother gains need no smoothed values: all at once
-        gains = np.einsum("kij,klj,klm->kim", Pf[:-1], F[1:], np.linalg.inv(Pp[1:])) if k > 1 else None
+        gains = np.einsum("kij,klj,klm->kim", Pf[:-1], F[1:], np.linalg.inv(Pp[1:])) if k > 1 else Pf[:0]
         for i in range(k - 2, -1, -1):
             C = gains[i]
             x[i] = xf[i] + C @ (x[i + 1] - xp[i + 1])

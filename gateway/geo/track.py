@@ -11,14 +11,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gateway.geo.bearing import DEFAULT_BASELINE_M, mean_angle_deg, smoothed_bearing_deg
 from gateway.geo.odometry import UNKNOWN_QUALITY, Odometer, OdometryParams, filter_track, position_sigma_m, \
     smooth_track
 from gateway.geo.utm import UtmFrame
+
+if TYPE_CHECKING:
+    from gateway.gnss.fix import Fix
 
 DEFAULT_MAX_GAP_S = 5.0  # a dropout the filter bridges on a straight row; more is a gap
 MIN_SCATTER_SIGMA_M = 0.005
@@ -35,7 +39,7 @@ class Poses:
     valid: np.ndarray
 
 
-def scatter_sigma_m(east_m, north_m) -> float:
+def scatter_sigma_m(east_m: np.ndarray, north_m: np.ndarray) -> float:
     """Fix noise per axis estimated from the fixes themselves, for tracks that report none.
 
     The second difference of positions at a steady pace is noise times sqrt(6); the median
@@ -65,7 +69,8 @@ class Track:
     course_grid_deg: np.ndarray   # direction of the estimated velocity, grid bearing: local, for turns
 
     @classmethod
-    def from_arrays(cls, t_s, lat_deg, lon_deg, speed_mps=None, sigma_m=None, quality=None, course_deg=None,
+    def from_arrays(cls, t_s: ArrayLike, lat_deg: ArrayLike, lon_deg: ArrayLike, speed_mps: ArrayLike | None = None,
+                    sigma_m: ArrayLike | None = None, quality: ArrayLike | None = None, course_deg: ArrayLike | None = None,
                     baseline_m: float = DEFAULT_BASELINE_M, smooth: bool = True,
                     params: OdometryParams = OdometryParams()) -> "Track":
         """sigma_m: per-fix accuracy (NaN or None: estimated from the fixes' scatter); quality: GGA
@@ -101,11 +106,11 @@ class Track:
                    sigma, odo.rejected, course_grid)
 
     @classmethod
-    def from_fixes(cls, fixes: Sequence, baseline_m: float = DEFAULT_BASELINE_M, smooth: bool = True,
+    def from_fixes(cls, fixes: Sequence[Fix], baseline_m: float = DEFAULT_BASELINE_M, smooth: bool = True,
                    params: OdometryParams = OdometryParams()) -> "Track":
         """From gateway.gnss.fix.Fix records: accuracy from their covariance, else quality and HDOP
         (else from the scatter of the fixes), speed and course over ground where they came."""
-        def opt(v):
+        def opt(v: float | None) -> float:
             return np.nan if v is None else v
         reported = [f.sigma_m if f.sigma_m is not None else
                     float(position_sigma_m(f.quality, f.hdop)[0]) if f.hdop is not None else np.nan
@@ -124,7 +129,7 @@ class Track:
         dt = np.diff(self.t_s)
         return [(float(self.t_s[i]), float(self.t_s[i + 1])) for i in np.flatnonzero(dt > max_gap_s)]
 
-    def distance_at(self, t_s) -> np.ndarray:
+    def distance_at(self, t_s: ArrayLike) -> np.ndarray:
         """Distance along the track at times t_s; beyond the ends, at the end speed (a short lead-in)."""
         t = np.atleast_1d(np.asarray(t_s, float))
         if len(self) == 0:
@@ -141,7 +146,7 @@ class Track:
         b = self.t_s[-1] if t1 is None else min(max(t1, self.t_s[0]), self.t_s[-1])
         return float(max(np.interp(b, self.t_s, self.distance_m) - np.interp(a, self.t_s, self.distance_m), 0.0))
 
-    def poses_at(self, t_s, max_gap_s: float = DEFAULT_MAX_GAP_S) -> Poses:
+    def poses_at(self, t_s: ArrayLike, max_gap_s: float = DEFAULT_MAX_GAP_S) -> Poses:
         """Linear pose interpolation between the two fixes around each time."""
         t = np.atleast_1d(np.asarray(t_s, float))
         n = len(self)
@@ -176,7 +181,7 @@ class LiveTrack:
         self.frame: UtmFrame | None = None
         self.out_of_order = 0
 
-    def push(self, fix) -> bool:
+    def push(self, fix: Fix) -> bool:
         """Take one fix; False if it was refused."""
         if self.frame is None:
             self.frame = UtmFrame.for_position(fix.lat_deg, fix.lon_deg)

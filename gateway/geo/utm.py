@@ -5,6 +5,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pyproj import Transformer
 
 
@@ -35,17 +36,17 @@ class UtmFrame:
     def epsg(self) -> int:
         return (32600 if self.north else 32700) + self.zone
 
-    def forward(self, lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
+    def forward(self, lat_deg: ArrayLike, lon_deg: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(lat, lon) degrees -> (east, north) metres."""
         e, n = _transformers(self.epsg)[0].transform(np.asarray(lon_deg, float), np.asarray(lat_deg, float))
         return np.asarray(e, float), np.asarray(n, float)
 
-    def inverse(self, east_m, north_m) -> tuple[np.ndarray, np.ndarray]:
+    def inverse(self, east_m: ArrayLike, north_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(east, north) metres -> (lat, lon) degrees."""
         lon, lat = _transformers(self.epsg)[1].transform(np.asarray(east_m, float), np.asarray(north_m, float))
         return np.asarray(lat, float), np.asarray(lon, float)
 
-    def true_north_grid_bearing_deg(self, lat_deg, lon_deg) -> np.ndarray:
+    def true_north_grid_bearing_deg(self, lat_deg: ArrayLike, lon_deg: ArrayLike) -> np.ndarray:
         """Grid bearing of true north at a point: grid bearing = true bearing + this."""
         lat = np.asarray(lat_deg, float)
         lon = np.asarray(lon_deg, float)

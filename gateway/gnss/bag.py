@@ -10,10 +10,14 @@ from __future__ import annotations
 import math
 from collections import Counter
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gateway.gnss.fix import Fix
+
+if TYPE_CHECKING:   # imported where used: reading a bag is the only job that needs rosbags
+    from rosbags.highlevel import AnyReader
 
 NAVSATFIX = "sensor_msgs/msg/NavSatFix"
 TWIST = "geometry_msgs/msg/TwistStamped"
@@ -23,11 +27,11 @@ COVARIANCE_TYPE_UNKNOWN = 0
 MAX_VEL_OFFSET_S = 0.05   # a velocity message belongs to the fix stamped within this
 
 
-def stamp_s(msg) -> float:
+def stamp_s(msg: Any) -> float:     # rosbags messages: dataclasses made from the bag's types
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def open_any_reader(path: Path):
+def open_any_reader(path: Path) -> AnyReader:
     """rosbags' AnyReader on a ROS 1 .bag file or a ROS 2 bag folder (types from the bag, else Humble)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -35,7 +39,7 @@ def open_any_reader(path: Path):
     return AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
 
 
-def fix_from_navsatfix(msg) -> Fix | str:
+def fix_from_navsatfix(msg: Any) -> Fix | str:
     """A Fix, or the reason the message is no fix ("no_fix", "no_position")."""
     quality = _STATUS_TO_QUALITY.get(int(msg.status.status))
     if quality is None:
@@ -53,7 +57,7 @@ def fix_from_navsatfix(msg) -> Fix | str:
                sigma_m=sigma)
 
 
-def velocity_of(msg) -> tuple[float, float]:
+def velocity_of(msg: Any) -> tuple[float, float]:
     """(speed m/s, true course deg) of a TwistStamped in ENU."""
     ve, vn = float(msg.twist.linear.x), float(msg.twist.linear.y)
     return math.hypot(ve, vn), math.degrees(math.atan2(ve, vn)) % 360.0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import datetime as dt
 import math
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from gateway.gnss.nmea import Gga, NmeaError, Rmc, Sentence, Vtg, parse_sentence
@@ -152,6 +153,7 @@ class FixAssembler:
         times of day are more than 12 h apart (the epoch is across midnight from it)."""
         if ep.rmc is not None and ep.rmc.date is not None:
             return ep.rmc.date
+        assert self._date is not None       # _close holds an epoch until a date is known
         if self._date_tod is None:
             return self._date
         if ep.time_of_day_s > self._date_tod + 43200.0:
@@ -174,6 +176,7 @@ class FixAssembler:
                 return None
             lat, lon = gga.lat_deg, gga.lon_deg
         else:
+            assert rmc is not None          # an epoch opens on a GGA or an RMC
             lat, lon = rmc.lat_deg, rmc.lon_deg
         if lat is None or lon is None:
             self.stats.count("no_position")
@@ -206,7 +209,7 @@ class FixAssembler:
         )
 
 
-def fixes_from_lines(lines, max_hdop: float = DEFAULT_MAX_HDOP,
+def fixes_from_lines(lines: Iterable[str], max_hdop: float = DEFAULT_MAX_HDOP,
                      date: dt.date | None = None) -> tuple[list[Fix], NmeaStats]:
     """Every fix in an iterable of raw lines, with the statistics of what was dropped."""
     asm = FixAssembler(max_hdop=max_hdop, date=date)

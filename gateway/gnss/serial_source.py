@@ -32,7 +32,7 @@ class NmeaSerialSource:
         self._asm = FixAssembler(max_hdop=max_hdop)
         self._buf = b""
         self._last: Fix | None = None
-        self._last_at: float | None = None
+        self._last_at = 0.0                 # clock time _last came (read only with _last)
 
     @property
     def stats(self) -> NmeaStats:
@@ -81,5 +81,5 @@ class NmeaSerialSource:
     def __enter__(self) -> "NmeaSerialSource":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()

@@ -15,6 +15,7 @@ angles differ from the first scan's, is skipped and counted.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -36,7 +37,7 @@ def is_ros1_bag(path: Path) -> bool:
         return False
 
 
-def read_bag(path: str | Path, topic: str | None = None, progress=None) -> ScanLog:
+def read_bag(path: str | Path, topic: str | None = None, progress: Callable[[int], object] | None = None) -> ScanLog:
     path = Path(path)
     kind = "ROS 2 bag" if path.is_dir() else "ROS 1 bag"
     try:
@@ -50,7 +51,8 @@ def read_bag(path: str | Path, topic: str | None = None, progress=None) -> ScanL
             raise LogError(f"{path}: no {LASERSCAN} topic{f' named {topic}' if topic else ''} in the bag")
         scan_topic = scans[0].topic
         conns = [c for c in reader.connections if c.topic == scan_topic or c.msgtype in (NAVSATFIX, TWIST)]
-        t, rows, problems = [], [], []
+        t, rows = [], []
+        problems: list[str] = []
         vel_t, vel = [], []
         fixes = []
         skipped = 0
@@ -58,7 +60,7 @@ def read_bag(path: str | Path, topic: str | None = None, progress=None) -> ScanL
         record = 0
         for conn, _, raw in reader.messages(connections=conns):
             try:
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg: Any = reader.deserialize(raw, conn.msgtype)    # a dataclass of the bag's message type
             except Exception as e:   # any decoding failure is a corrupt record
                 if conn.topic == scan_topic:
                     record += 1

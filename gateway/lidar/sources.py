@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 from gateway.lidar.plainlog import TEXT_MAGIC, LogError, read_npz, read_text
 from gateway.lidar.rosbag import is_ros1_bag, read_bag
 from gateway.lidar.scan import ScanLog
 
 
-def open_log(path: str | Path, progress=None) -> ScanLog:
+def open_log(path: str | Path, progress: Callable[[int], object] | None = None) -> ScanLog:
     """Read a whole log. A folder is a bag (metadata.yaml) or a simulated run (scans.npz, else bag/)."""
     path = Path(path)
     if not path.exists():

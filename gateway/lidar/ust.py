@@ -134,13 +134,14 @@ class UstLidar:
         version = self._info("VV")
         pp = self._info("PP")
         try:
-            fields = [int(pp[k]) for k in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")]
+            dmin, dmax, ares, amin, amax, afrt, scan = (int(pp[k]) for k in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX",
+                                                                             "AFRT", "SCAN"))
         except KeyError as e:
             raise LidarConnectionError(f"LiDAR at {self.host}:{self.port}: PP answer lacks {e}") from e
         except ValueError as e:
             raise LidarConnectionError(f"LiDAR at {self.host}:{self.port}: PP answer: {e}") from e
         try:
-            self.info = SensorInfo(pp.get("MODL", "?"), *fields, version)
+            self.info = SensorInfo(pp.get("MODL", "?"), dmin, dmax, ares, amin, amax, afrt, scan, version)
         except ValueError as e:
             raise LidarConnectionError(f"LiDAR at {self.host}:{self.port}: PP geometry refused: {e}") from e
         self._request("BM", ok=("00", "02"))
@@ -159,7 +160,7 @@ class UstLidar:
         self.connect()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     # measurements

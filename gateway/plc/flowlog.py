@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 from gateway.plc.link import PlcLink, PlcLinkError
 
@@ -52,7 +53,8 @@ class FlowLogReader:
     restarted meanwhile; on_restart() is called and reading begins at 1."""
 
     def __init__(self, link: PlcLink, last_seq: int = 0, answer_timeout_s: float = 1.0,
-                 resume: tuple[int, int, float] | None = None, on_restart=None, clock=time.time):
+                 resume: tuple[int, int, float] | None = None, on_restart: Callable[[], object] | None = None,
+                 clock: Callable[[], float] = time.time):
         self.link = link
         self.last_seq = resume[0] if resume else last_seq   # newest record already stored
         self.pending: int | None = None   # request written, answer not yet seen
@@ -72,6 +74,7 @@ class FlowLogReader:
 
     def _verify(self, w: dict) -> bool:
         """The same-run check of a resumed reader; True once it is done."""
+        assert self.resume is not None      # only a resumed reader verifies
         seq, time_ms, received_at = self.resume
         head = w["log_head_seq"]
         if self.verifying is None:

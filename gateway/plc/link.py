@@ -7,9 +7,15 @@ A refused request raises PlcLinkError naming the variable and address."""
 from __future__ import annotations
 
 import struct
-from typing import Iterable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Protocol, Sequence
 
 from gateway.plc.exchange_map import Entry, ExchangeMap, load
+
+if TYPE_CHECKING:
+    from pymodbus.pdu import ModbusPDU
+
+# what the PLC holds, by variable name: bool, int or float as each entry's IEC type says
+PlcValues = dict[str, Any]
 
 MAX_REGISTERS = 120          # below Modbus's 125-register limit per read
 SIGNED = {"INT": 16, "DINT": 32, "SINT": 8, "LINT": 64}
@@ -23,12 +29,12 @@ class PlcLinkError(IOError):
 class PlcLink(Protocol):
     exchange: ExchangeMap
 
-    def read(self, names: Iterable[str]) -> dict[str, object]: ...
-    def write(self, values: dict[str, object]) -> None: ...
+    def read(self, names: Iterable[str]) -> PlcValues: ...
+    def write(self, values: Mapping[str, float]) -> None: ...
     def close(self) -> None: ...
 
 
-def encode(entry: Entry, value) -> list[int]:
+def encode(entry: Entry, value: float) -> list[int]:
     """A value as the registers (high word first) of its slot."""
     n = entry.modbus_count
     if entry.iec_type in FLOATS:
@@ -43,7 +49,7 @@ def encode(entry: Entry, value) -> list[int]:
     return [(raw >> (16 * (n - 1 - k))) & 0xFFFF for k in range(n)]
 
 
-def decode(entry: Entry, regs: list[int]):
+def decode(entry: Entry, regs: Sequence[int]) -> float:
     raw = 0
     for r in regs:
         raw = (raw << 16) | r
@@ -81,21 +87,21 @@ class ModbusLink:
         if not self.client.connect():
             raise PlcLinkError(f"cannot connect to the PLC at {self.where} (Modbus TCP)")
 
-    def _check(self, rr, what: str):
+    def _check(self, rr: ModbusPDU, what: str) -> ModbusPDU:
         if rr.isError():
             raise PlcLinkError(f"PLC at {self.where} refused {what}: {rr}")
         return rr
 
-    def _request(self, call, what: str):
+    def _request(self, call: Callable[[], ModbusPDU], what: str) -> ModbusPDU:
         from pymodbus.exceptions import ModbusException
         try:
             return self._check(call(), what)
         except ModbusException as exc:
             raise PlcLinkError(f"PLC at {self.where}: {what}: {exc}") from exc
 
-    def read(self, names: Iterable[str]) -> dict[str, object]:
+    def read(self, names: Iterable[str]) -> PlcValues:
         wanted = [self.exchange[n] for n in names]
-        out: dict[str, object] = {}
+        out: PlcValues = {}
         by_table: dict[str, list[Entry]] = {}
         for e in wanted:
             by_table.setdefault(e.modbus_table, []).append(e)
@@ -116,7 +122,7 @@ class ModbusLink:
                         out[e.name] = decode(e, rr.registers[k:k + e.modbus_count])
         return out
 
-    def write(self, values: dict[str, object]) -> None:
+    def write(self, values: Mapping[str, float]) -> None:
         """Write by name; variables in adjacent registers go in one request."""
         encoded = []
         for name, value in values.items():
@@ -189,8 +195,8 @@ class S7Link:
                                    f"(%{e.address[1]}{byte}.{bit}): {exc}") from exc
         return bool(cache[(area, byte)] >> bit & 1)
 
-    def read(self, names: Iterable[str]) -> dict[str, object]:
-        out = {}
+    def read(self, names: Iterable[str]) -> PlcValues:
+        out: PlcValues = {}
         image: dict = {}
         for name in names:
             e = self._readable(self.exchange[name])
@@ -206,7 +212,7 @@ class S7Link:
             out[name] = decode(e, regs)
         return out
 
-    def write(self, values: dict[str, object]) -> None:
+    def write(self, values: Mapping[str, float]) -> None:
         for name, value in values.items():
             e = self.exchange[name]
             if e.writer != "gateway":

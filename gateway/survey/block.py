@@ -15,6 +15,7 @@ import json
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -22,7 +23,7 @@ from tqdm import tqdm
 from gateway.canopy.pipeline import process_log
 from gateway.geo import maps
 from gateway.geo.block import Pass, block_placed, fuse_passes, split_passes
-from gateway.geo.georef import place_trees
+from gateway.geo.georef import PlacedTree, place_trees
 from gateway.geo.track import Track
 from gateway.lidar.scan import ScanLog
 from gateway.lidar.sources import open_log
@@ -112,7 +113,8 @@ def survey_block(block: list[BlockLog], cfg: SurveyConfig) -> SurveyResult:
     the report per row and for the block."""
     out = cfg.out
     out.mkdir(parents=True, exist_ok=True)
-    per_pass, passes_doc = [], []
+    per_pass: list[list[PlacedTree]] = []
+    passes_doc: list[dict[str, object]] = []
     npasses = sum(len(b.passes) for b in block)
     with tqdm(total=npasses, desc="passes", file=sys.stderr, disable=not cfg.show_progress) as bar:
         for b in block:
@@ -144,7 +146,7 @@ def survey_block(block: list[BlockLog], cfg: SurveyConfig) -> SurveyResult:
     (out / "trees.csv").write_text(_tree_csv(placed))
     (out / "trees.geojson").write_text(json.dumps(maps.geojson(track.t_s, track.lat_deg, track.lon_deg, placed)))
     written = write_maps(out, track, placed)
-    doc = {"title": "Block survey: Tree Row Volume and the LiDAR algorithm per row (seed Table 1)",
+    doc: dict[str, Any] = {"title": "Block survey: Tree Row Volume and the LiDAR algorithm per row (seed Table 1)",
            "block": _block_totals(rows, row_spacing), "rows": rows, "passes": passes_doc,
            "inputs": {"k_l_per_m3": cfg.k_l_per_m3, "row_width_m": cfg.row_width_m, "row_spacing_m": row_spacing,
                       "fuse_radius_m": cfg.fuse_radius_m},
@@ -158,7 +160,7 @@ def survey_block(block: list[BlockLog], cfg: SurveyConfig) -> SurveyResult:
     return SurveyResult(out, True, trees, placed, doc, [out / n for n in names])
 
 
-def _tree_csv(placed) -> str:
+def _tree_csv(placed: Sequence[PlacedTree]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=TREE_FIELDS, lineterminator="\n")
     w.writeheader()
@@ -175,7 +177,7 @@ def _tree_csv(placed) -> str:
     return buf.getvalue()
 
 
-def _f(v, digits=1) -> str:
+def _f(v: float | None, digits: int = 1) -> str:
     return "n/a" if v is None else f"{v:.{digits}f}"
 
 

@@ -87,7 +87,7 @@ def truth_facts(run: Path) -> dict:
     if doc.get("block"):
         return {"planted": sum(1 for t in trees), "rows": 1 + max((t["row"] for t in trees), default=-1),
                 "row_spacing_m": float(doc["config"]["orchard"]["row_spacing_m"])}
-    out = {"planted": {s: sum(1 for t in trees if t.get("side") == s) for s in ("right", "left")}}
+    out: dict[str, object] = {"planted": {s: sum(1 for t in trees if t.get("side") == s) for s in ("right", "left")}}
     cfg = doc.get("config", {})
     cfg = cfg.get("orchard", cfg)   # a run's RunConfig nests the orchard layout
     for key in ("row_spacing_m", "tree_spacing_m"):
@@ -145,7 +145,7 @@ def gnss_of(log: Path | None, cfg: SurveyConfig, from_log: bool) -> GnssInputs:
     offset = cfg.time_offset_s
     if offset is None:
         utc_gnss = gnss.suffix.lower() != ".csv"   # NMEA and bag stamps are UTC; track.csv counts from 0
-        offset = _run_start_s(log) if run_folder and from_log and utc_gnss else 0.0
+        offset = _run_start_s(log) if log is not None and run_folder and from_log and utc_gnss else 0.0
     return GnssInputs(fixes, dropped, source, Track.from_fixes(fixes, baseline_m=cfg.baseline_m), offset)
 
 
@@ -164,6 +164,7 @@ def load_inputs(cfg: SurveyConfig, log: Path | None, gnss: GnssInputs | None = N
         trees = trees_from_json(cfg.trees)
         sources["trees"] = f"tree JSON {cfg.trees}"
     else:
+        assert log is not None          # refused above: no trees and no log
         trees, span, sources["trees"] = trees_from_scans(log, g.track, g.time_offset_s,
                                                          show_progress=cfg.show_progress)
     facts = truth_facts(log) if log is not None and log.is_dir() else {}

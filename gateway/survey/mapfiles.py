@@ -15,7 +15,7 @@ WHOLE_TREE_RANGE_M3 = (0.0, 3 * maps.SECTION_RANGE_M3[1])   # three sections of 
 def write_maps(out: Path, track: Track, placed: list[PlacedTree]) -> list[str]:
     """The canopy-volume maps (seed JSON, and PNG when there is a track), whole trees and per section;
     the names written."""
-    written = []
+    written: list[str] = []
     ok = [p for p in placed if p.placed]
     lat = list(track.lat_deg) + [p.lat_deg for p in ok]
     lon = list(track.lon_deg) + [p.lon_deg for p in ok]

@@ -4,7 +4,7 @@ from __future__ import annotations
 from gateway.survey.config import SurveyResult
 
 
-def _fmt(v, digits=0) -> str:
+def _fmt(v: float | None, digits: int = 0) -> str:
     return "n/a" if v is None else f"{v:.{digits}f}"
 
 

@@ -93,8 +93,8 @@ def find_cards(rgb: np.ndarray, px_per_mm: float | None) -> list[Found]:
 def side_lengths_px(corners: np.ndarray) -> tuple[float, float]:
     """Mean width (short side) and height (long side) of a card's quadrilateral, px."""
     tl, tr, br, bl = corners
-    return ((np.linalg.norm(tr - tl) + np.linalg.norm(br - bl)) / 2.0,
-            (np.linalg.norm(bl - tl) + np.linalg.norm(br - tr)) / 2.0)
+    return (float(np.linalg.norm(tr - tl) + np.linalg.norm(br - bl)) / 2.0,
+            float(np.linalg.norm(bl - tl) + np.linalg.norm(br - tr)) / 2.0)
 
 
 def straighten(rgb: np.ndarray, corners: np.ndarray, width_px: int, height_px: int,

@@ -45,6 +45,8 @@ def write_tables(rows: list[dict], details: list[dict], out: Path) -> None:
 
 def outlined(o: CardOutcome) -> np.ndarray:
     """The card with single stains outlined green and merged regions red (RGB)."""
+    # a card that was read (result not None) has all of these
+    assert o.card_rgb is not None and o.single is not None and o.labels is not None and o.stain_mask is not None
     bgr = np.ascontiguousarray(o.card_rgb[..., ::-1])
     merged_ids = np.nonzero(~o.single)[0] + 1
     merged = np.isin(o.labels, merged_ids) & o.stain_mask
@@ -78,7 +80,7 @@ def contact_sheet(items: list[tuple[str, np.ndarray | None, str]], thumb_h: int 
 
 
 def write_pictures(outcomes: list[CardOutcome], out: Path) -> None:
-    items = []
+    items: list[tuple[str, np.ndarray | None, str]] = []
     for o in outcomes:
         if o.result is None:
             items.append((o.name, None, "ERROR"))

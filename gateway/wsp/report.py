@@ -77,7 +77,7 @@ def field_tables(obs: list[Observation]) -> tuple[str, dict]:
         md.append(f"| {names[t.name]} | {t.df} | {t.ms:.2f} | {t.f:.2f}{_stars(t.p)} |")
     md += [f"| Error | {err.df} | {err.ms:.2f} | |", f"| Total | {len(y) - 1} | | |", "",
            "\\*\\* significant at 1 %, \\* at 5 %, ns not significant.", ""]
-    out = {"anova": [t.__dict__ for t in terms]}
+    out: dict[str, object] = {"anova": [t.__dict__ for t in terms]}
     for title, key, levels, label in (("Table 6: mean coverage of the horizontal rows", "row", ROWS, "row"),
                                       ("Table 7: mean coverage of the columns", "column", COLUMNS, "column")):
         means = {lv: float(y[f[key] == lv].mean()) for lv in levels}
@@ -136,7 +136,7 @@ def consumption_table(consumption_csv: Path) -> str:
     md = ["### Table 10: consumption (l) by spraying mode and speed", "",
           "| spraying mode | " + " | ".join(f"{s:g} km/h" for s in speeds) + " |",
           "| --- |" + " --- |" * len(speeds)]
-    cells = {m: [] for m in modes}
+    cells: dict[str, list[str]] = {m: [] for m in modes}
     for s in speeds:
         a, b = vals[(s, modes[0])], vals[(s, modes[1])]
         if min(a.size, b.size) < 2:

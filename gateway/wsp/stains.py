@@ -29,7 +29,7 @@ def find_regions(mask: np.ndarray, alpha: np.ndarray) -> Regions:
     areas = np.bincount(grown.ravel(), weights=share.ravel(), minlength=n)[1:]
     dist = cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
     inscribed = np.zeros(n)
-    np.maximum.at(inscribed, labels.ravel(), dist.ravel())
+    np.maximum.at(inscribed, labels.ravel().astype(np.intp), dist.ravel())
     inscribed = inscribed[1:]
     px = stats[1:, cv2.CC_STAT_AREA].astype(float)
     h, w = mask.shape

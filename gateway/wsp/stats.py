@@ -74,7 +74,7 @@ def duncan_ranges(k: int, df: int, mse: float, n: float, alpha: float = 0.05) ->
 def duncan_letters(means: dict[str, float], df: int, mse: float, n: float, alpha: float = 0.05) -> dict[str, str]:
     """Letters as the seed prints them: means sharing a letter do not differ at `alpha`;
     'a' goes to the smallest mean."""
-    names = sorted(means, key=means.get)
+    names = sorted(means, key=lambda name: means[name])
     m = np.array([means[k] for k in names])
     k = len(m)
     ranges = duncan_ranges(k, df, mse, n, alpha)
@@ -87,7 +87,7 @@ def duncan_letters(means: dict[str, float], df: int, mse: float, n: float, alpha
             if covered or m[j] - m[i] <= ranges[span - 1]:
                 same[i, j] = same[j, i] = True
     # maximal groups of consecutive means that do not differ, each a letter
-    groups = []
+    groups: list[tuple[int, int]] = []
     for i in range(k):
         j = i
         while j + 1 < k and same[i, j + 1]:
