@@ -40,11 +40,9 @@ from pymodbus.server import ModbusTcpServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 
 from sim_plc.runtime import SoftPLC
+from sim_plc.st.addresses import modbus_table_size
 
 ALLOWED_FUNCTION_CODES = {1, 2, 3, 4, 5, 6, 15, 16}
-BITS_SIZE = 1024 * 8            # %IX0.0 .. %IX1023.7
-HOLDING_SIZE = 4096 + 1024 * 4  # up to the last %ML register
-INPUT_REG_SIZE = 1024
 # the largest quantity a request may ask for (Modbus Application Protocol v1.1b3, section 6);
 # FC 16's 123 pymodbus checks itself, in the spec's order
 MAX_QUANTITY = {1: 2000, 2: 2000, 3: 125, 4: 125, 15: 1968}
@@ -138,12 +136,13 @@ class _PlcDevice:
         self.image = PlcImage(plc)
 
     def device(self) -> SimDevice:
-        def bits() -> list[SimData]:            # one entry for the whole table: pymodbus expands `count` twice
-            return [SimData(0, values=[False] * BITS_SIZE, datatype=DataType.BITS)]
-        return SimDevice(0, simdata=(bits(), bits(),
-                                     [SimData(0, count=HOLDING_SIZE, datatype=DataType.REGISTERS)],
-                                     [SimData(0, count=INPUT_REG_SIZE, datatype=DataType.REGISTERS)]),
-                         action=self.serve)
+        def bits(table: str) -> list[SimData]:      # one entry for the whole table: pymodbus expands `count` twice
+            return [SimData(0, values=[False] * modbus_table_size(table), datatype=DataType.BITS)]
+
+        def registers(table: str) -> list[SimData]:
+            return [SimData(0, count=modbus_table_size(table), datatype=DataType.REGISTERS)]
+        return SimDevice(0, simdata=(bits("coil"), bits("discrete_input"), registers("holding_register"),
+                                     registers("input_register")), action=self.serve)
 
     async def serve(self, func_code: int, start_address: int, address: int, count: int,
                     registers: list[int], values: list[int] | list[bool] | None) -> ExcCodes | None:

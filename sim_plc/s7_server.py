@@ -22,9 +22,9 @@ from snap7.server import Server
 from snap7.type import SrvArea
 
 from sim_plc.runtime import SoftPLC
+from sim_plc.st.addresses import OPENPLC_BUFFER, S7_DB, S7_SIZE
 
-DB_MW, DB_MD = 1002, 1004
-_WORDS = 1024
+DB_MW, DB_MD = S7_DB["W"], S7_DB["D"]
 
 
 def _encode(value, iec_type: str, size: int) -> bytes:
@@ -44,8 +44,8 @@ class S7PlcServer:
     def __init__(self, plc: SoftPLC, host: str = "127.0.0.1", port: int = 102, period_s: float = 0.005):
         self.plc = plc
         self.host, self.port, self.period_s = host, port, period_s
-        self.db_mw = bytearray(2 * _WORDS)
-        self.db_md = bytearray(4 * _WORDS)
+        self.db_mw = bytearray(S7_SIZE["W"] * OPENPLC_BUFFER)
+        self.db_md = bytearray(S7_SIZE["D"] * OPENPLC_BUFFER)
         self.slots = []          # (db bytearray, offset, size, iec_type, get, set)
         for lv in plc.located():
             if lv.address.startswith("%MW"):

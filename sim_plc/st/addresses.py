@@ -13,6 +13,7 @@ import re
 from dataclasses import dataclass
 
 ADDRESS_BITS = {"X": 1, "B": 8, "W": 16, "D": 32, "L": 64}
+OPENPLC_BUFFER = 1024                           # slots in each of OpenPLC's buffers: index 0..1023
 _ADDR = re.compile(r"^%([IQM])([XBWDL]?)(\d+)(?:\.(\d+))?$")
 # OpenPLC's Modbus tables: (area, size) -> (table, first address, registers per slot)
 _MODBUS = {("I", "X"): ("discrete_input", 0, 1), ("Q", "X"): ("coil", 0, 1),
@@ -78,6 +79,12 @@ def modbus_location(where: str | Address) -> tuple[str, int, int]:
     if a.bit is not None:               # a bit address (%IX, %QX)
         return table, a.index * 8 + a.bit, 1
     return table, base + a.index * regs, regs
+
+
+def modbus_table_size(table: str) -> int:
+    """How many addresses one of OpenPLC's Modbus tables has: one past its last slot."""
+    return max(base + OPENPLC_BUFFER * (8 if size == "X" else regs)
+               for (_, size), (t, base, regs) in _MODBUS.items() if t == table)
 
 
 def s7_location(where: str | Address) -> str:

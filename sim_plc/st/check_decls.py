@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from sim_plc.st.check_state import CheckerState
 from sim_plc.st import ast as A
-from sim_plc.st.addresses import ADDRESS_BITS, Address, parse_address
+from sim_plc.st.addresses import ADDRESS_BITS, OPENPLC_BUFFER, Address, parse_address
 from sim_plc.st.matiec_names import RESERVED_WORDS
 from sim_plc.st.types import (ELEMENTARY, UNSUPPORTED_ELEMENTARY, ArrayT,
                               Elem, EnumT, FbT, FieldInfo, PouInfo, Scope, StructT, StType,
@@ -11,7 +11,6 @@ from sim_plc.st.types import (ELEMENTARY, UNSUPPORTED_ELEMENTARY, ArrayT,
 
 STRING = ELEMENTARY["STRING"]
 OPENPLC_AREAS = {("I", "X"), ("Q", "X"), ("I", "W"), ("Q", "W"), ("M", "W"), ("M", "D"), ("M", "L")}
-OPENPLC_BUFFER = 1024
 
 
 class Declarations(CheckerState):
