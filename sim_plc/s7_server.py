@@ -23,9 +23,9 @@ from snap7.server import Server
 from snap7.type import SrvArea
 
 from sim_plc.runtime import SoftPLC
+from sim_plc.st.addresses import OPENPLC_BUFFER, S7_DB, S7_SIZE
 
-DB_MW, DB_MD = 1002, 1004
-_WORDS = 1024
+DB_MW, DB_MD = S7_DB["W"], S7_DB["D"]
 _IMAGE_BYTES = 128             # process image bytes per area, as many as the S7-1200 has
 
 
@@ -46,8 +46,8 @@ class S7PlcServer:
     def __init__(self, plc: SoftPLC, host: str = "127.0.0.1", port: int = 102, period_s: float = 0.005):
         self.plc = plc
         self.host, self.port, self.period_s = host, port, period_s
-        self.db_mw = bytearray(2 * _WORDS)
-        self.db_md = bytearray(4 * _WORDS)
+        self.db_mw = bytearray(S7_SIZE["W"] * OPENPLC_BUFFER)
+        self.db_md = bytearray(S7_SIZE["D"] * OPENPLC_BUFFER)
         self.slots = []          # (db bytearray, offset, size, iec_type, get, set)
         self.image_in, self.image_out = bytearray(_IMAGE_BYTES), bytearray(_IMAGE_BYTES)
         self.bits = []           # (image bytearray, byte, bit, get): the PLC's side wins every sync

@@ -27,6 +27,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from xsdata.models.datatype import XmlDateTime
@@ -127,7 +128,7 @@ def _det_ids(sections: int) -> tuple[str, list[str], list[list[str]]]:
     return "DET-1", booms, secs
 
 
-def build_taskdata(p: AsAppliedPass):
+def build_taskdata(p: AsAppliedPass) -> tuple[Any, dict[str, tuple[str, bytes]]]:
     """The TASKDATA.XML document (isoxml v4 bindings) and the two time logs' headers and binaries."""
     import isoxml.models.base.v4 as iso
 

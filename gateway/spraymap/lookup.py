@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gateway.setpoints import Boom
 
@@ -122,7 +123,8 @@ def _check(lookahead_m: float, *arrays: np.ndarray) -> None:
         raise ValueError(f"section_geometry: lookahead_m = {lookahead_m}: must be a distance >= 0 m")
 
 
-def section_geometry(tmap: TreeMap, east_m, north_m, heading_deg, boom: Boom = Boom(), *,
+def section_geometry(tmap: TreeMap, east_m: ArrayLike, north_m: ArrayLike, heading_deg: ArrayLike,
+                     boom: Boom = Boom(), *,
                      lookahead_m: float = 0.0, antenna_ahead_m: float = 0.0, reach_m: float = 3.0) -> np.ndarray:
     """Canopy cross-section (m2) per position, side (0 left, 1 right) and boom band: shape (n, 2, sections).
 
