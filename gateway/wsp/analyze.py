@@ -13,9 +13,10 @@ from gateway.wsp.segment import Segmentation, segment
 from gateway.wsp.stains import Regions, find_regions
 
 # Above this coverage stains run into each other so often that the count and sizes cannot be
-# trusted: on simulated cards the count is within 5 % up to here, 9-15 % low at 8-15 % coverage
-# (tests/gateway/test_wsp_accuracy.py); coverage stays valid at any coverage.
-MERGE_LIMIT_PCT = 2.0
+# trusted: on simulated cards the count (Euler characteristic, overlap.py) is within 5 % and Dv0.5
+# within 10 % up to here, Dv0.5 drifting high beyond (tests/gateway/test_wsp_accuracy.py);
+# coverage stays valid at any coverage.
+MERGE_LIMIT_PCT = 15.0
 SIZE_BINS_M = tuple(x * 1e-6 for x in (0, 100, 200, 300, 400, 500, 700, 1000, 1500, 2000, 1e9))
 
 
@@ -62,13 +63,15 @@ def measure(card_rgb: np.ndarray, px_per_mm: float, card_mm: tuple[float, float]
     # narrow gaps (high coverage) and small stains (low coverage) are not lost to the threshold
     coverage = float(np.clip(seg.alpha.mean(), 0.0, 1.0) * 100.0)
     stain_m = 2.0 * np.sqrt(np.maximum(reg.areas_px[reg.single], 0.0) / math.pi) / px_per_mm * 1e-3
-    if stain_m.size == 0:
+    if stain_m.size == 0 or not 0.0 < coverage < 100.0:
         est = Estimate(0.0, np.empty(0))
-    elif coverage <= MERGE_LIMIT_PCT:
-        est = estimate(stain_m / 2.0, coverage / 100.0, crop_w_mm * 1e-3, crop_h_mm * 1e-3, 1e-3 / px_per_mm)
-    else:   # flagged anyway: the regions seen, a floor, and the single stains as they are
-        est = Estimate(reg.areas_px.size / (crop_w_mm * crop_h_mm * 1e-6),
-                       np.full(stain_m.size, 1.0 / max(stain_m.size, 1)))
+    else:
+        try:
+            est = estimate(stain_m / 2.0, coverage / 100.0, seg.mask, crop_w_mm * 1e-3, crop_h_mm * 1e-3,
+                           1e-3 / px_per_mm)
+        except ValueError:   # so merged that the model has no answer (flagged below): the regions seen, a floor
+            est = Estimate(reg.areas_px.size / (crop_w_mm * crop_h_mm * 1e-6),
+                           np.full(stain_m.size, 1.0 / stain_m.size))
     spec = spectrum(droplet_diameter_m(stain_m), est.weights)
     inner = ~reg.at_edge
     merged_pct = float(100.0 * (~reg.single[inner]).mean()) if inner.any() else 0.0

@@ -40,8 +40,8 @@ def test_phone_photo_without_dpi_uses_the_card_size(seed):
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_count_within_5_percent_and_dv05_within_10_percent_where_reliable(seed):
-    found, truth = _scan((0.01, 0.013, 0.017), seed)
+def test_count_within_5_percent_and_dv05_within_10_percent_below_15_percent(seed):
+    found, truth = _scan((0.01, 0.03, 0.05, 0.08, 0.12, 0.145), seed)
     for o, t in zip(found, truth.cards):
         r = o.result
         assert r.reliable
@@ -52,7 +52,7 @@ def test_count_within_5_percent_and_dv05_within_10_percent_where_reliable(seed):
 
 
 def test_merged_stains_are_flagged_and_coverage_kept():
-    found, truth = _scan((0.3,), 21)
+    found, truth = _scan((0.25,), 21)
     r = found[0].result
     assert not r.reliable and "unreliable" in r.note and "coverage is valid" in r.note
     assert abs(r.coverage_pct - truth.cards[0].coverage_pct) <= 1.0
