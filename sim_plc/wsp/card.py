@@ -94,6 +94,29 @@ def droplets_for_coverage(coverage: float, area_mm2: float, spectrum: Spectrum, 
     return int(round(-math.log1p(-coverage) * area_mm2 / a_mm2))
 
 
+def draw_discs(canvas: np.ndarray, cx: np.ndarray, cy: np.ndarray, r: np.ndarray, chunk_cells: int = 2_000_000) -> None:
+    """Set to 1 every pixel of `canvas` whose centre (i + 0.5) lies within r of a disc's centre (cx, cy),
+    all in pixels: exact discs (cv2.circle draws them up to half a pixel larger). Discs of one box size
+    are drawn together, a few million box cells at a time."""
+    h, w = canvas.shape
+    flat = canvas.reshape(-1)
+    half = np.ceil(r).astype(np.int64) + 1
+    for hv in np.unique(half):
+        sel = np.nonzero(half == hv)[0]
+        off = np.arange(-hv, hv + 1)
+        step = max(1, chunk_cells // off.size ** 2)
+        for i in range(0, sel.size, step):
+            k = sel[i:i + step]
+            ix = np.floor(cx[k]).astype(np.int64)[:, None] + off          # (n, box) columns, rows
+            iy = np.floor(cy[k]).astype(np.int64)[:, None] + off
+            dx2 = (ix + 0.5 - cx[k, None]) ** 2
+            dy2 = (iy + 0.5 - cy[k, None]) ** 2
+            inside = dy2[:, :, None] + dx2[:, None, :] <= (r[k] ** 2)[:, None, None]
+            inside &= ((iy >= 0) & (iy < h))[:, :, None] & ((ix >= 0) & (ix < w))[:, None, :]
+            n, yy, xx = np.nonzero(inside)
+            flat[iy[n, yy] * w + ix[n, xx]] = 1
+
+
 def render_card(droplets_m: np.ndarray, rng: np.random.Generator, *, width_mm: float = 26.0,
                 height_mm: float = 76.0, dpi: float = 600.0) -> Card:
     """Stains of `droplets_m` at random places on a card (26 x 76 mm, the common size, by default).
@@ -112,15 +135,7 @@ def render_card(droplets_m: np.ndarray, rng: np.random.Generator, *, width_mm: f
     s = SUPERSAMPLE
     big = np.zeros((h * s, w * s), dtype=np.uint8)
     scale = px_per_mm * s
-    # sub-pixel centres at (i + 0.5) / scale; exact discs (cv2.circle draws them up to half a pixel larger)
-    for (x, y), r in zip(xy * scale, r_mm * scale):
-        x0, x1 = max(int(x - r), 0), min(int(x + r) + 2, w * s)
-        y0, y1 = max(int(y - r), 0), min(int(y + r) + 2, h * s)
-        if x0 >= x1 or y0 >= y1:
-            continue
-        gx = np.arange(x0, x1) + 0.5 - x
-        gy = np.arange(y0, y1)[:, None] + 0.5 - y
-        big[y0:y1, x0:x1] |= ((gx * gx + gy * gy) <= r * r).astype(np.uint8)
+    draw_discs(big, xy[:, 0] * scale, xy[:, 1] * scale, r_mm * scale)
     big *= 255
     alpha = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
     on = (xy[:, 0] >= 0) & (xy[:, 0] < width_mm) & (xy[:, 1] >= 0) & (xy[:, 1] < height_mm)

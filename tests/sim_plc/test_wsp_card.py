@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim_plc.wsp.card import CardError, Spectrum, render_card, simulate_card, stain_diameter_m
+from sim_plc.wsp.card import CardError, Spectrum, draw_discs, render_card, simulate_card, stain_diameter_m
 from sim_plc.wsp.scan import PHONE, compose
 
 
@@ -45,3 +45,14 @@ def test_compose_keeps_the_corners_of_each_card():
         x, y = c.mean(axis=0).astype(int)
         r, g, b = img[y, x].astype(int)
         assert r > b or b > r + 20        # the card's centre is paper or stain, not background grey
+
+
+def test_drawn_discs_are_the_pixels_whose_centres_lie_within_the_radius():
+    rng = np.random.default_rng(8)
+    cx, cy = rng.uniform(-5, 65, 40), rng.uniform(-5, 45, 40)
+    r = rng.uniform(0.3, 9.0, 40)
+    canvas = np.zeros((40, 60), np.uint8)
+    draw_discs(canvas, cx, cy, r, chunk_cells=500)      # small chunks: several per box size
+    yy, xx = np.mgrid[0:40, 0:60] + 0.5
+    want = ((xx[None] - cx[:, None, None]) ** 2 + (yy[None] - cy[:, None, None]) ** 2 <= r[:, None, None] ** 2).any(0)
+    assert np.array_equal(canvas.astype(bool), want)
