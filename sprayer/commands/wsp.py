@@ -54,8 +54,7 @@ def _trial(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from sim_plc.plant.params import PlantParams
-    from sim_plc.wsp.field import deposit_l_per_m2, trial_layout, tree_factors, wet_card
+    from sim_plc.wsp.field import trial_deposits, trial_layout, wet_card
     from sim_plc.wsp.scan import SCANNER, compose, write_image
 
     if args.trees < 2:
@@ -65,20 +64,21 @@ def _trial(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(args.seed)
     layout = trial_layout(trees=args.trees)
-    factors = tree_factors(layout, rng)
-    params = PlantParams()
+    print("spraying the trees: the sprayer program in the soft PLC drives the plant, one pass per speed ...",
+          file=sys.stderr)
+    deposits = trial_deposits(layout, args.seed, rng)
     rows = []
     trees = sorted({(p.speed_kmh, p.tree) for p in layout})
     for speed, tree in tqdm(trees, unit="tree", file=sys.stderr, desc="wsp trial"):
         here = [p for p in layout if (p.speed_kmh, p.tree) == (speed, tree)]
-        cards = [wet_card(deposit_l_per_m2(p, params, factors[(speed, tree)]), rng, dpi=args.dpi) for p in here]
+        cards = [wet_card(deposits[p], rng, dpi=args.dpi) for p in here]
         img, truth = compose(cards, rng, SCANNER)
         stem = f"speed{speed:g}_tree{tree}"
         write_image(out / f"{stem}.png", img, truth.dpi)
         for k, (p, t) in enumerate(zip(here, truth.cards)):
             rows.append({"card": f"{stem}#{k + 1}", "tree": p.tree, "row": p.row, "column": p.column,
                          "speed_kmh": f"{p.speed_kmh:g}", "replicate": p.replicate,
-                         "true_coverage_pct": round(t.coverage_pct, 3)})
+                         "litres_per_m2": round(deposits[p], 5), "true_coverage_pct": round(t.coverage_pct, 3)})
     with open(args.out / "layout.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
