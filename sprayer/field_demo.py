@@ -10,6 +10,8 @@ seed 000 does, then sprayed in closed loop as seed 001 does.
    gateway's LiDAR setpoints, written scan by scan over Modbus TCP while
    the gateway reads the PLC's flow log into its SQLite logbook.
    The litres come from the PLC's own flowmeter totalizer.
+4. Water-sensitive papers on the first trees, wetted by what each pass's
+   nozzles sprayed, scanned and measured (sprayer.field_cards).
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from sim_plc.lab.rig import LabRig, load_plc
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.plant.course import Course, Target
 from sim_plc.plant.params import PlantParams
+from sprayer.field_cards import cards_markdown, pass_cards
 
 TRUNK_TOP_M = 0.6            # the optical sensors look over the trunks at the canopy
 CANOPY_HALF_WIDTH_M = 0.7    # the simulated canopies reach 0.55-0.8 m out from the trunk
@@ -46,6 +49,7 @@ class PassResult:
     litres_nozzles: float               # what the plant's nozzles gave
     log_records: int                    # flow-log records the gateway stored
     log_gaps: int
+    t: np.ndarray                       # time per plant step (s)
     x: np.ndarray                       # nozzle position per plant step (m)
     spray: dict[str, np.ndarray]        # side -> spray bits per plant step
 
@@ -109,7 +113,7 @@ def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course:
     delta = {k: after[k] - before[k] for k in after}
     left, right = delta["conv_left"] + delta["sensor_left"], delta["conv_right"] + delta["sensor_right"]
     return PassResult(label, left + right, left, right, trace.litres_plant, counts["records"], counts["gaps"],
-                      trace.x, trace.spray)
+                      trace.t, trace.x, trace.spray)
 
 
 def plot_passes(passes: list[PassResult], course: Course, path: Path, sections: int) -> None:
@@ -168,8 +172,10 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
     plot_passes(passes, course, out / "spray_passes.png", params.sections)
     summary = summarize(passes, report, float(meta["track_length_m"]),
                         float(truth["config"]["orchard"]["row_spacing_m"]))
+    progress("    water-sensitive papers on the first trees, wetted by each pass's nozzles, scanned and measured ...")
+    summary["cards"] = pass_cards(passes, course, params, out, progress=progress)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "summary.md").write_text(summary_markdown(summary))
+    (out / "summary.md").write_text(summary_markdown(summary) + "\n" + cards_markdown(summary["cards"]))
     return summary
 
 

@@ -37,3 +37,17 @@ def test_sensor_passes_spray_less_than_conventional_and_lidar_least(demo):
     # the PLC's flowmeter totalizer agrees with what the nozzles gave
     for p in summary["passes"]:
         assert p["litres"] == pytest.approx(p["litres_nozzles"], rel=0.05)
+
+
+def test_cards_on_the_trees_show_the_coverage_of_every_pass(demo):
+    out, summary = demo
+    cards = summary["cards"]
+    assert [p["pass"] for p in cards["passes"]] == [p["pass"] for p in summary["passes"]]
+    for name in ("cards.png", "cards_conventional.png", "cards_sensor_optical.png", "cards_sensor_LiDAR.png"):
+        assert (out / name).stat().st_size > 10_000, name
+    conv = cards["passes"][0]
+    for p in cards["passes"]:
+        assert 0.0 < p["mean_coverage_pct"] < 100.0
+        # the sensor passes save liquid between the trees, not on them: the cards keep most of the coverage
+        assert p["mean_coverage_pct"] > 0.6 * conv["mean_coverage_pct"], p
+    assert "| pass | litres | saving |" in (out / "summary.md").read_text()

@@ -55,9 +55,10 @@ def outlined(o: CardOutcome) -> np.ndarray:
     return bgr[..., ::-1].copy()
 
 
-def contact_sheet(items: list[tuple[str, np.ndarray | None, str]], thumb_h: int = 420) -> np.ndarray:
-    """Cards side by side in rows of eight, each with its name and coverage (or its error) beneath."""
-    cols = min(8, max(1, len(items)))
+def contact_sheet(items: list[tuple[str, np.ndarray | None, str]], thumb_h: int = 420, per_row: int = 8
+                  ) -> np.ndarray:
+    """Cards side by side in rows of `per_row`, each with its name and coverage (or its error) beneath."""
+    cols = min(per_row, max(1, len(items)))
     rows = math.ceil(len(items) / cols)
     tw = int(thumb_h * 0.45)
     cell_w, cell_h = tw + 20, thumb_h + 60

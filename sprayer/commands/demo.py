@@ -7,12 +7,15 @@ from pathlib import Path
 
 def _cmd(args) -> int:
     from sprayer import field_demo
+    from sprayer.field_cards import cards_markdown
     out = Path(args.out)
     summary = field_demo.run(out, run_dir=Path(args.run) if args.run else None,
                              progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(field_demo.summary_markdown(summary), end="")
+    print()
+    print(cards_markdown(summary["cards"]), end="")
     print(f"\nwritten to {out}/: run/ (simulated LiDAR + GNSS), survey/ (trees, maps, report.md), "
-          f"logbook.sqlite, spray_passes.png, summary.md")
+          f"logbook.sqlite, spray_passes.png, cards.png, summary.md")
     return 0
 
 
