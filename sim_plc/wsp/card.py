@@ -94,27 +94,28 @@ def droplets_for_coverage(coverage: float, area_mm2: float, spectrum: Spectrum, 
     return int(round(-math.log1p(-coverage) * area_mm2 / a_mm2))
 
 
-def draw_discs(canvas: np.ndarray, cx: np.ndarray, cy: np.ndarray, r: np.ndarray, chunk_cells: int = 2_000_000) -> None:
+def draw_discs(canvas: np.ndarray, cx: np.ndarray, cy: np.ndarray, r: np.ndarray) -> None:
     """Set to 1 every pixel of `canvas` whose centre (i + 0.5) lies within r of a disc's centre (cx, cy),
-    all in pixels: exact discs (cv2.circle draws them up to half a pixel larger). Discs of one box size
-    are drawn together, a few million box cells at a time."""
+    all in pixels: exact discs (cv2.circle draws them up to half a pixel larger). Each disc is a run of
+    pixels per row; the runs go into one difference array, summed along the rows."""
     h, w = canvas.shape
-    flat = canvas.reshape(-1)
+    cx, cy, r = (np.asarray(v, dtype=float) for v in (cx, cy, r))
     half = np.ceil(r).astype(np.int64) + 1
-    for hv in np.unique(half):
-        sel = np.nonzero(half == hv)[0]
-        off = np.arange(-hv, hv + 1)
-        step = max(1, chunk_cells // off.size ** 2)
-        for i in range(0, sel.size, step):
-            k = sel[i:i + step]
-            ix = np.floor(cx[k]).astype(np.int64)[:, None] + off          # (n, box) columns, rows
-            iy = np.floor(cy[k]).astype(np.int64)[:, None] + off
-            dx2 = (ix + 0.5 - cx[k, None]) ** 2
-            dy2 = (iy + 0.5 - cy[k, None]) ** 2
-            inside = dy2[:, :, None] + dx2[:, None, :] <= (r[k] ** 2)[:, None, None]
-            inside &= ((iy >= 0) & (iy < h))[:, :, None] & ((ix >= 0) & (ix < w))[:, None, :]
-            n, yy, xx = np.nonzero(inside)
-            flat[iy[n, yy] * w + ix[n, xx]] = 1
+    rows = 2 * half + 1
+    disc = np.repeat(np.arange(r.size), rows)                      # one entry per disc and row of its box
+    off = np.arange(disc.size) - np.repeat(np.cumsum(rows) - rows + half, rows)
+    iy = np.floor(cy).astype(np.int64)[disc] + off
+    hw2 = r[disc] ** 2 - (iy + 0.5 - cy[disc]) ** 2
+    ok = (hw2 >= 0) & (iy >= 0) & (iy < h)
+    hw, c, iy = np.sqrt(hw2[ok]), cx[disc][ok], iy[ok]
+    x0 = np.clip(np.ceil(c - hw - 0.5), 0, w).astype(np.int64)     # first and one past the last centre inside
+    x1 = np.clip(np.floor(c + hw - 0.5) + 1, 0, w).astype(np.int64)
+    run = x1 > x0
+    iy = iy[run] * (w + 1)
+    ends = np.concatenate([iy + x0[run], iy + x1[run]])
+    sign = np.concatenate([np.ones(iy.size, np.float32), -np.ones(iy.size, np.float32)])
+    diff = np.bincount(ends, weights=sign, minlength=h * (w + 1)).astype(np.float32).reshape(h, w + 1)
+    canvas[np.cumsum(diff, axis=1)[:, :w] > 0.5] = 1
 
 
 def render_card(droplets_m: np.ndarray, rng: np.random.Generator, *, width_mm: float = 26.0,

@@ -52,7 +52,7 @@ def test_drawn_discs_are_the_pixels_whose_centres_lie_within_the_radius():
     cx, cy = rng.uniform(-5, 65, 40), rng.uniform(-5, 45, 40)
     r = rng.uniform(0.3, 9.0, 40)
     canvas = np.zeros((40, 60), np.uint8)
-    draw_discs(canvas, cx, cy, r, chunk_cells=500)      # small chunks: several per box size
+    draw_discs(canvas, cx, cy, r)
     yy, xx = np.mgrid[0:40, 0:60] + 0.5
     want = ((xx[None] - cx[:, None, None]) ** 2 + (yy[None] - cy[:, None, None]) ** 2 <= r[:, None, None] ** 2).any(0)
     assert np.array_equal(canvas.astype(bool), want)
