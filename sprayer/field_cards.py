@@ -50,7 +50,7 @@ def pass_cards(passes, course: Course, params: PlantParams, out: Path, seed: int
         cover: dict[str, list[float]] = {p: [] for p in POSITIONS}
         for (tree, s), o, v in zip(spots, found, litres):
             cover[_position(s)].append(o.result.coverage_pct)
-            items.append((f"{res.label[:12]} T{tree} {_position(s)}", o.card_rgb, f"{o.result.coverage_pct:.1f} %"))
+            items.append((f"{res.label} T{tree} {_position(s)}", o.card_rgb, f"{o.result.coverage_pct:.1f} %"))
         all_cov = [c for v in cover.values() for c in v]
         table.append({"pass": res.label, "litres": round(res.litres, 2),
                       "saving_pct": round(100.0 * (1.0 - res.litres / conv), 1) if conv > 0 else None,
