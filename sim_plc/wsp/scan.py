@@ -74,10 +74,15 @@ def compose(cards: list[Card], rng: np.random.Generator, degradation: Degradatio
             jitter = rng.uniform(0.0, degradation.perspective, (4, 1)) * np.array([w, h])
             dst = dst - np.sign(rel) * jitter
         m = cv2.getPerspectiveTransform(src, dst.astype(np.float32))
-        size = (canvas_w, canvas_h)
+        # warped into the card's bounding box only (bilinear reaches a pixel beyond): the rest stays as it is
+        bx0, by0 = np.maximum(np.floor(dst.min(axis=0)).astype(int) - 2, 0)
+        bx1, by1 = np.minimum(np.ceil(dst.max(axis=0)).astype(int) + 3, (canvas_w, canvas_h))
+        m = np.array([[1, 0, -bx0], [0, 1, -by0], [0, 0, 1]], float) @ m
+        size = (int(bx1 - bx0), int(by1 - by0))
         warped = cv2.warpPerspective(card.rgb.astype(np.float32), m, size, flags=cv2.INTER_LINEAR)
         cover = cv2.warpPerspective(np.ones((h, w), np.float32), m, size, flags=cv2.INTER_LINEAR)[..., None]
-        img = img * (1.0 - cover) + warped * cover
+        box = img[by0:by1, bx0:bx1]
+        box[:] = box * (1.0 - cover) + warped * cover
         corners_all.append(dst)
         x0 += w + margin
     yy, xx = np.mgrid[0:canvas_h, 0:canvas_w].astype(np.float32)
@@ -105,6 +110,6 @@ def write_image(path: Path, rgb: np.ndarray, dpi: float | None) -> None:
     elif suffix in (".tif", ".tiff"):
         im.save(path, compression="tiff_lzw", **kw)
     elif suffix == ".png":
-        im.save(path, **kw)
+        im.save(path, compress_level=1, **kw)   # lossless all the same; the default level takes seconds per scan
     else:
         raise CardError(f"{path}: unknown image type {suffix!r} (use .png, .jpg or .tif)")
