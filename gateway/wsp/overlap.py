@@ -18,9 +18,9 @@ topology each disc is c/2 wider: chi_A = exp(-lambda pi E[(R + c/2)^2]) lambda
 The size spectrum comes from the stains seen single, which are biased towards small ones: a
 stain of radius r stays clear of the others with the probability that no other centre falls
 within r + R + c of it, less the smaller ones hidden inside it (their centre within r - R + c
-leaves its outline round): P(r) = exp(-lambda pi E[(r + R + c)^2 - max(r - R + c, 0)^2]), and
-clear of the card's edge with (W - 2r)(H - 2r) / (W H). Each single stain is weighted by 1 / P
-(Horvitz-Thompson).
+leaves its outline round) and less those under BUMP r, whose bump the single-stain test lets pass:
+P(r) = exp(-lambda pi E[((r + R + c)^2 - max(r - R + c, 0)^2) 1(R >= BUMP r)]), and clear of the
+card's edge with (W - 2r)(H - 2r) / (W H). Each single stain is weighted by 1 / P (Horvitz-Thompson).
 """
 from __future__ import annotations
 
