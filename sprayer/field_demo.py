@@ -13,6 +13,8 @@ seed 000 does, then sprayed in closed loop as seed 001 does.
    The litres come from the PLC's own flowmeter totalizer.
 4. What each tree received in each pass (the plant's nozzle output against the
    simulated trees): the as-applied map (sprayer/asapplied.py).
+5. Water-sensitive papers on the first trees, wetted by what each pass's
+   nozzles sprayed, scanned and measured (sprayer.field_cards).
 """
 from __future__ import annotations
 
@@ -39,6 +41,7 @@ from sim_plc.orchard.track import LocalFrame, along_to_local
 from sim_plc.plant.course import Course, Target
 from sim_plc.plant.params import PlantParams
 from sprayer import asapplied as asapplied_record
+from sprayer.field_cards import cards_markdown, pass_cards
 
 TRUNK_TOP_M = 0.6            # the optical sensors look over the trunks at the canopy
 CANOPY_HALF_WIDTH_M = 0.7    # the simulated canopies reach 0.55-0.8 m out from the trunk
@@ -213,8 +216,10 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print,
     doses = [asapplied_record.write_pass(out / "asapplied", p.label, p.t, p.x, p.section_litres, truth, meta,
                                          length_m * row_spacing_m, asapplied) for p in passes]
     summary = summarize(passes, report, length_m, row_spacing_m, doses)
+    progress("    water-sensitive papers on the first trees, wetted by each pass's nozzles, scanned and measured ...")
+    summary["cards"] = pass_cards(passes, course, params, out, progress=progress)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "summary.md").write_text(summary_markdown(summary))
+    (out / "summary.md").write_text(summary_markdown(summary) + "\n" + cards_markdown(summary["cards"]))
     return summary
 
 

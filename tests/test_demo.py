@@ -77,3 +77,17 @@ def test_the_survey_s_tree_map_sprays_the_run_as_the_lidar_does(demo):
     # map's as the band's mean depth that gives back the surveyed volume: the map sprays less, not nothing
     assert 0.5 * lidar["litres"] < by_map["litres"] < lidar["litres"]
     assert 0.5 * lidar["l_per_m3_canopy"] < by_map["l_per_m3_canopy"] < lidar["l_per_m3_canopy"]
+
+
+def test_cards_on_the_trees_show_the_coverage_of_every_pass(demo):
+    out, summary = demo
+    cards = summary["cards"]
+    assert [p["pass"] for p in cards["passes"]] == [p["pass"] for p in summary["passes"]]
+    for name in ("cards.png", "cards_conventional.png", "cards_sensor_optical.png", "cards_sensor_LiDAR.png"):
+        assert (out / name).stat().st_size > 10_000, name
+    conv = cards["passes"][0]
+    for p in cards["passes"]:
+        assert 0.0 < p["mean_coverage_pct"] < 100.0
+        # the sensor passes save liquid between the trees, not on them: the cards keep most of the coverage
+        assert p["mean_coverage_pct"] > 0.6 * conv["mean_coverage_pct"], p
+    assert "| pass | litres | saving |" in (out / "summary.md").read_text()

@@ -94,6 +94,30 @@ def droplets_for_coverage(coverage: float, area_mm2: float, spectrum: Spectrum, 
     return int(round(-math.log1p(-coverage) * area_mm2 / a_mm2))
 
 
+def draw_discs(canvas: np.ndarray, cx: np.ndarray, cy: np.ndarray, r: np.ndarray) -> None:
+    """Set to 1 every pixel of `canvas` whose centre (i + 0.5) lies within r of a disc's centre (cx, cy),
+    all in pixels: exact discs (cv2.circle draws them up to half a pixel larger). Each disc is a run of
+    pixels per row; the runs go into one difference array, summed along the rows."""
+    h, w = canvas.shape
+    cx, cy, r = (np.asarray(v, dtype=float) for v in (cx, cy, r))
+    half = np.ceil(r).astype(np.int64) + 1
+    rows = 2 * half + 1
+    disc = np.repeat(np.arange(r.size), rows)                      # one entry per disc and row of its box
+    off = np.arange(disc.size) - np.repeat(np.cumsum(rows) - rows + half, rows)
+    iy = np.floor(cy).astype(np.int64)[disc] + off
+    hw2 = r[disc] ** 2 - (iy + 0.5 - cy[disc]) ** 2
+    ok = (hw2 >= 0) & (iy >= 0) & (iy < h)
+    hw, c, iy = np.sqrt(hw2[ok]), cx[disc][ok], iy[ok]
+    x0 = np.clip(np.ceil(c - hw - 0.5), 0, w).astype(np.int64)     # first and one past the last centre inside
+    x1 = np.clip(np.floor(c + hw - 0.5) + 1, 0, w).astype(np.int64)
+    run = x1 > x0
+    iy = iy[run] * (w + 1)
+    ends = np.concatenate([iy + x0[run], iy + x1[run]])
+    sign = np.concatenate([np.ones(iy.size, np.float32), -np.ones(iy.size, np.float32)])
+    diff = np.bincount(ends, weights=sign, minlength=h * (w + 1)).astype(np.float32).reshape(h, w + 1)
+    canvas[np.cumsum(diff, axis=1)[:, :w] > 0.5] = 1
+
+
 def render_card(droplets_m: np.ndarray, rng: np.random.Generator, *, width_mm: float = 26.0,
                 height_mm: float = 76.0, dpi: float = 600.0) -> Card:
     """Stains of `droplets_m` at random places on a card (26 x 76 mm, the common size, by default).
@@ -112,15 +136,7 @@ def render_card(droplets_m: np.ndarray, rng: np.random.Generator, *, width_mm: f
     s = SUPERSAMPLE
     big = np.zeros((h * s, w * s), dtype=np.uint8)
     scale = px_per_mm * s
-    # sub-pixel centres at (i + 0.5) / scale; exact discs (cv2.circle draws them up to half a pixel larger)
-    for (x, y), r in zip(xy * scale, r_mm * scale):
-        x0, x1 = max(int(x - r), 0), min(int(x + r) + 2, w * s)
-        y0, y1 = max(int(y - r), 0), min(int(y + r) + 2, h * s)
-        if x0 >= x1 or y0 >= y1:
-            continue
-        gx = np.arange(x0, x1) + 0.5 - x
-        gy = np.arange(y0, y1)[:, None] + 0.5 - y
-        big[y0:y1, x0:x1] |= ((gx * gx + gy * gy) <= r * r).astype(np.uint8)
+    draw_discs(big, xy[:, 0] * scale, xy[:, 1] * scale, r_mm * scale)
     big *= 255
     alpha = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
     on = (xy[:, 0] >= 0) & (xy[:, 0] < width_mm) & (xy[:, 1] >= 0) & (xy[:, 1] < height_mm)
