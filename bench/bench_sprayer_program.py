@@ -35,7 +35,7 @@ def moving(k: int) -> list[tuple[str, object]]:
     out = [("ai_optical_left", NEAR if (k // 70) % 2 else FAR)]
     if k % 3 == 0:
         out += [("gw_heartbeat", k & 0xFFFF), ("lidar_mask_right", 0x1F if (k // 90) % 2 else 0x06),
-                ("lidar_rate_right_2", 40.0 + (k % 60))]
+                ("lidar_area_right_2", 0.2 + 0.005 * (k % 60))]
     return out
 
 
@@ -45,7 +45,7 @@ def measure(mode: int, source: int, scans: int, repeats: int) -> tuple[float, fl
     for name, value in inputs(mode, source):
         plc.set(addr[name], value)
     setters = {n: plc.accessor(addr[n])[1] for n in ("ai_optical_left", "gw_heartbeat", "lidar_mask_right",
-                                                       "lidar_rate_right_2")}
+                                                       "lidar_area_right_2")}
     plan = [moving(k) for k in range(scans)]
     plc.advance(1.0)
     runs = []

@@ -1,12 +1,15 @@
-"""LiDAR section setpoints for the PLC, one scan at a time (pure functions).
+"""LiDAR section geometry for the PLC, one scan at a time (pure functions).
 
 The boom sprays bands of height: section k (1 = lowest) covers
 base_m + (k-1) * pitch_m .. base_m + k * pitch_m, as FB_Sprayer's height
 mask assumes. A section is asked to spray where the scan shows canopy in its
-band on its side, at a rate proportional to the canopy's depth there (how
-far the canopy reaches out from the row centre towards the sprayer): the
-spray volume follows the canopy volume (seed 000, eq. 9), so a thin band of
-leaves gets a short PWM duty and a full one 100 %.
+band on its side, and is given the canopy's cross-section in that band: its
+depth (how far the canopy reaches out from the row centre towards the
+sprayer) times the height of the band the canopy fills (its plane rows with
+returns), in m2 (seed 000's volume method without
+the integration along the row). The PLC makes it flow = dose x cross-section
+x ground speed, so the litres follow the canopy volume (seed 000, eq. 9) at
+any speed; the gateway sends geometry, never a duty.
 """
 from __future__ import annotations
 
@@ -23,29 +26,27 @@ class Boom:
     base_m: float = 0.5             # bottom of section 1 (seed 001: boom at 0.5 m)
     pitch_m: float = 0.6
     min_points: int = 3             # returns in a band that make it canopy
-    full_depth_m: float = 1.0       # canopy half-width that gets 100 %
-    min_rate_pct: float = 25.0      # canopy seen is never sprayed below this
 
     def __post_init__(self) -> None:
         if not 1 <= self.sections <= 16:
             raise ValueError(f"Boom.sections must be 1..16, got {self.sections}")
-        if self.pitch_m <= 0 or self.full_depth_m <= 0:
-            raise ValueError("Boom.pitch_m and Boom.full_depth_m must be > 0")
+        if self.pitch_m <= 0:
+            raise ValueError(f"Boom.pitch_m must be > 0, got {self.pitch_m}")
 
 
 @dataclass(frozen=True)
 class SectionSetpoints:
     mask_left: int                  # bit k-1 = section k sees canopy
     mask_right: int
-    rates_left: tuple[float, ...]   # % of full flow, 0 where no canopy
-    rates_right: tuple[float, ...]
+    areas_left: tuple[float, ...]   # canopy cross-section per band, m2, 0 where no canopy
+    areas_right: tuple[float, ...]
 
     def as_plc_values(self) -> dict[str, float]:
         """The exchange-map variables these setpoints are written to."""
         out: dict[str, float] = {"lidar_mask_left": self.mask_left, "lidar_mask_right": self.mask_right}
-        for side, rates in (("left", self.rates_left), ("right", self.rates_right)):
-            for k, rate in enumerate(rates, start=1):
-                out[f"lidar_rate_{side}_{k}"] = rate
+        for side, areas in (("left", self.areas_left), ("right", self.areas_right)):
+            for k, area in enumerate(areas, start=1):
+                out[f"lidar_area_{side}_{k}"] = area
         return out
 
 
@@ -71,8 +72,13 @@ def section_setpoints(rows: np.ndarray, right: np.ndarray, lateral_m: np.ndarray
         nearest = np.full(boom.sections, np.inf)
         np.minimum.at(nearest, b, lat)
         depth = np.clip(center - nearest, 0.0, None)
-        rate = np.clip(100.0 * depth / boom.full_depth_m, boom.min_rate_pct, 100.0)
+        # the band's height the canopy fills: its distinct plane rows with returns
+        filled = np.zeros(boom.sections)
+        if b.size:
+            bands_rows = np.unique(np.stack([b, rows[sel]]), axis=1)
+            filled = np.bincount(bands_rows[0], minlength=boom.sections) * params.resolution_m
+        area = depth * np.minimum(filled, boom.pitch_m)
         present = counts >= boom.min_points
         mask = int(sum(1 << k for k in range(boom.sections) if present[k]))
-        out[side] = (mask, tuple(float(round(rate[k], 1)) if present[k] else 0.0 for k in range(boom.sections)))
+        out[side] = (mask, tuple(float(round(area[k], 4)) if present[k] else 0.0 for k in range(boom.sections)))
     return SectionSetpoints(out["left"][0], out["right"][0], out["left"][1], out["right"][1])

@@ -8,9 +8,10 @@
    edge lands on the canopy edge. Being shifted by distance, not by time,
    a change of speed does not move the edges. A lead longer than ahead_m
    cannot be honoured (the sensor has not seen that far): it is limited to
-   ahead_m and lead_limited says so. The rate setpoints seen with the
-   canopy travel in the same queue, so each section sprays the rate of the
-   canopy in front of its nozzle, not of the canopy the sensor sees now. *)
+   ahead_m and lead_limited says so. The per-section values seen with the
+   canopy (the LiDAR's canopy cross-sections) travel in the same queue, so
+   each section doses the canopy in front of its nozzle, not the canopy the
+   sensor sees now. *)
 FUNCTION_BLOCK FB_LookAhead
   VAR_INPUT
     mask_in : WORD;                (* sections the sensor sees canopy for *)
@@ -18,20 +19,20 @@ FUNCTION_BLOCK FB_LookAhead
     ahead_m : REAL;                (* sensor ahead of the nozzles, m *)
     lead_on_m : REAL;              (* open this far before the canopy edge, m *)
     lead_off_m : REAL;             (* close this far before the canopy end, m *)
-    rates_in : T_SectionRates;     (* rate setpoint per section with that canopy, % *)
+    rates_in : T_SectionRates;     (* value per section with that canopy (any unit) *)
     n_sections : INT := 5;         (* sections in use (rates compared 1..n_sections) *)
     with_rates : BOOL := TRUE;     (* FALSE: rates are not queued (a presence-only sensor) *)
+    rate_step : REAL := 2.0;       (* a change of a value smaller than this is not queued, its unit *)
   END_VAR
   VAR_OUTPUT
     mask_out : WORD;               (* sections to open at the nozzles *)
-    rates_out : T_SectionRates;    (* the rates of the canopy at the opening look-point, % *)
+    rates_out : T_SectionRates;    (* the values of the canopy at the opening look-point *)
     overflow : BOOL;               (* queue was full: changes merged into the newest entry *)
     lead_limited : BOOL;           (* a lead longer than ahead_m was cut to ahead_m *)
   END_VAR
   VAR CONSTANT
     QLEN : INT := 128;
     EPS_M : LREAL := 0.0001;       (* float32 steps must not cost a whole scan *)
-    RATE_STEP : REAL := 2.0;       (* a rate change smaller than this (%) is not queued *)
     RATE_SECTIONS : INT := 5;      (* T_SectionRates' upper bound (types.st): MatIEC has no UPPER_BOUND *)
   END_VAR
   VAR
@@ -82,7 +83,7 @@ FUNCTION_BLOCK FB_LookAhead
   changed := mask_in <> last_in;
   IF with_rates THEN
     FOR k := 1 TO LIMIT(1, n_sections, RATE_SECTIONS) DO
-      IF ABS(rates_in[k] - last_rates[k]) > RATE_STEP THEN
+      IF ABS(rates_in[k] - last_rates[k]) > rate_step THEN
         changed := TRUE;
       END_IF;
     END_FOR;

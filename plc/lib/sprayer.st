@@ -10,7 +10,13 @@
      optical sensors otherwise; either goes through a distance look-ahead
      queue so the spray starts and stops at the canopy edges. Below
      MIN_SPEED_MPS the sections stay shut: a stopped sprayer must not
-     drench one tree.
+     drench one tree. Following the LiDAR, the sections are dosed: the
+     gateway sends each section's canopy cross-section (m2), the PLC makes
+     it flow = dose x cross-section x the ground speed of this scan, and PWM
+     duty with the nozzles' capacity at the measured pressure, corrected by
+     the flowmeter (FB_FlowTrim). Where the nozzles cannot give the dose at
+     the speed driven, ALM_DOSE_SHORT, and dose_max_speed_mps says how fast the
+     dose can be held.
    Always: the emergency stop, a pressure below 1.5 bar, the main switch
    off, or mode OFF close every valve in the same scan. *)
 FUNCTION_BLOCK FB_Sprayer
@@ -33,8 +39,11 @@ FUNCTION_BLOCK FB_Sprayer
     speed_mps : REAL;              (* ground speed, m/s *)
     lidar_mask_left : WORD;        (* LiDAR: canopy per section (bit k-1 = section k) *)
     lidar_mask_right : WORD;
-    lidar_rate_left : T_SectionRates;  (* LiDAR rate setpoint per section, % of full flow *)
-    lidar_rate_right : T_SectionRates;
+    lidar_area_left : T_SectionRates;  (* LiDAR canopy cross-section per section band, m2 *)
+    lidar_area_right : T_SectionRates;
+    dose_l_m3 : REAL;              (* dose, litres per m3 of canopy *)
+    nozzle_flow_lps : REAL;        (* one section's nozzles at nozzle_ref_bar, l/s *)
+    nozzle_ref_bar : REAL;         (* the pressure of that chart flow, bar *)
     sensor_ahead_m : REAL;         (* optical sensors ahead of the nozzles, m *)
     lidar_ahead_m : REAL;          (* LiDAR data reference ahead of the nozzles, m *)
     valve_open_s : REAL;           (* solenoid + pipe delay to start spraying, s *)
@@ -47,6 +56,8 @@ FUNCTION_BLOCK FB_Sprayer
   VAR_OUTPUT
     valves_left : WORD;            (* section solenoids, bit k-1 = section k *)
     valves_right : WORD;
+    pwm_shut_left : WORD;          (* PWM nozzle solenoids held shut, bit k-1 = section k *)
+    pwm_shut_right : WORD;
     valves : WORD;                 (* all valves: left sections from bit 0, right from bit 8, main valve bit 15 *)
     main_valve : BOOL;
     lamp_left : BOOL;              (* guide lamp: a left section sprays *)
@@ -59,6 +70,9 @@ FUNCTION_BLOCK FB_Sprayer
     pressure_bar : REAL;
     flow_lph : REAL;
     heartbeat_out : UINT;          (* counts scans, for the gateway's watchdog *)
+    trim_factor : REAL;            (* flowmeter trim: real / charted nozzle capacity *)
+    target_flow_lph : REAL;        (* flow the open sections should give, l/h *)
+    dose_max_speed_mps : REAL;     (* highest speed at which the dose can be held, 0 = not dosing *)
     log_head_seq : UDINT;          (* newest flow-log record, 0 = none *)
     log_oldest_seq : UDINT;        (* oldest record still held *)
     log_win : T_LogRecord;         (* the record asked for by log_req_seq *)
@@ -77,7 +91,11 @@ FUNCTION_BLOCK FB_Sprayer
     OPTICAL_SPAN_M : REAL := 3.0;
     HEIGHT_SPAN_M : REAL := 5.0;
     OPTICAL_MIN_V : REAL := 0.1;   (* below: wire break *)
-    PWM_PERIOD_S : REAL := 0.1;    (* 10 Hz, as PWM nozzle control runs; the pipe smooths it into a rate *)
+    PWM_PERIOD_S : REAL := 0.1;    (* 10 Hz, as PWM nozzle control runs *)
+    MAX_DOSE_L_M3 : REAL := 1.0;   (* 30 times seed 000's 0.033 l/m3: more is a typing error *)
+    MAX_NOZZLE_LPS : REAL := 0.5;  (* 30 l/min per section *)
+    TRIM_MAX_FLOW : REAL := 0.95;  (* share of the flowmeter's span above which it is not trusted *)
+    SHORT_DELAY : TIME := T#300ms; (* a dose short for less (a PWM period, a pressure dip) is no alarm *)
     LOG_PERIOD_MS : UDINT := 1000;
     RIGHT_VALVES_BIT : INT := 8;   (* the right side's first bit in the valve word *)
     MAIN_VALVE_BIT : WORD := 16#8000;
@@ -107,6 +125,8 @@ FUNCTION_BLOCK FB_Sprayer
     ALM_BAD_COMMAND : WORD := 16#0800;
     ALM_LEAD_LIMITED : WORD := 16#1000;
     ALM_SPEED_INVALID : WORD := 16#2000;
+    ALM_DOSE_SHORT : WORD := 16#4000;
+    ALM_TRIM_LIMIT : WORD := 16#8000;
   END_VAR
   VAR
     clock : FB_ScanClock;
@@ -123,6 +143,8 @@ FUNCTION_BLOCK FB_Sprayer
     side_left : FB_Side;
     side_right : FB_Side;
     pwm : FB_PwmClock;
+    trim : FB_FlowTrim;
+    short_timer : TON;
     tot_conv_left : FB_Totalizer;
     tot_conv_right : FB_Totalizer;
     tot_sensor_left : FB_Totalizer;
@@ -138,6 +160,11 @@ FUNCTION_BLOCK FB_Sprayer
     enable : BOOL;
     slow : BOOL;
     share_left : REAL := 0.5;      (* share of the measured flow going to the left *)
+    dose_ok : BOOL;                (* the dose and nozzle settings are valid *)
+    dosing : BOOL;                 (* SENSOR mode following the LiDAR with a valid dose *)
+    capacity : REAL;               (* one section's nozzles fully open now, l/s *)
+    target_lps : REAL;             (* the sides' target flow of the previous scan, l/s *)
+    enable_prev : BOOL;            (* the interlock chain of the previous scan *)
     last_sensor_mode : BOOL;       (* bucket for flow measured while mode is OFF *)
     rec : T_LogRecord;
     log_left_l : LREAL;            (* per-side litres since start-up, for the log *)
@@ -198,6 +225,25 @@ FUNCTION_BLOCK FB_Sprayer
     alarms := alarms OR ALM_GATEWAY_STALE;
   END_IF;
 
+  (* --- dose law: the settings, the nozzles' capacity at this pressure ---- *)
+  dose_ok := dose_l_m3 > 0.0 AND dose_l_m3 <= MAX_DOSE_L_M3
+             AND nozzle_flow_lps > 0.0 AND nozzle_flow_lps <= MAX_NOZZLE_LPS
+             AND nozzle_ref_bar > 0.0 AND nozzle_ref_bar <= PRESSURE_SPAN_BAR;
+  dosing := active_mode = MODE_SENSOR AND source_lidar AND dose_ok;
+  IF active_mode = MODE_SENSOR AND source_lidar AND NOT dose_ok THEN
+    alarms := alarms OR ALM_BAD_COMMAND;
+  END_IF;
+  (* the flowmeter against what the open sections should have given (previous scan) *)
+  trim(target_lph := target_lps * 3600.0, measured_lph := flow_lph, dt_s := step_s,
+       run := dose_ok AND enable_prev AND NOT flow_in.fault AND NOT pressure_in.fault
+              AND flow_lph < TRIM_MAX_FLOW * FLOW_SPAN_LPH);
+  trim_factor := trim.factor;
+  IF trim.at_limit THEN alarms := alarms OR ALM_TRIM_LIMIT; END_IF;
+  capacity := 0.0;
+  IF dose_ok AND pressure_bar > 0.0 AND NOT pressure_in.fault THEN
+    capacity := trim.factor * nozzle_flow_lps * SQRT(pressure_bar / nozzle_ref_bar);
+  END_IF;
+
   (* --- valve-delay leads, canopy presence ----------------------------- *)
   lead_on := 0.0;
   lead_off := 0.0;
@@ -211,34 +257,55 @@ FUNCTION_BLOCK FB_Sprayer
   (* --- the interlock chain: any break closes everything this scan ----- *)
   mode_ok := active_mode = MODE_CONVENTIONAL OR active_mode = MODE_SENSOR;
   enable := main_switch AND estop_ok AND guard.ok AND mode_ok;
+  enable_prev := enable;
 
   (* --- each side: queues, what it asks for, PWM per section ------------ *)
   pwm(dt_s := step_s, period_s := PWM_PERIOD_S);
   side_left(opt_present := presence_left.present AND NOT height_left_in.fault, height_m := height_left_in.value,
-            lidar_mask := lidar_mask_left, lidar_rates := lidar_rate_left, dist_m := dist,
+            lidar_mask := lidar_mask_left, lidar_areas := lidar_area_left, dist_m := dist,
             sensor_ahead_m := sensor_ahead_m, lidar_ahead_m := lidar_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off,
             conventional := active_mode = MODE_CONVENTIONAL, sensor := active_mode = MODE_SENSOR, slow := slow,
-            source_lidar := source_lidar, enable := enable, phase := pwm.phase);
+            source_lidar := source_lidar, enable := enable, phase := pwm.phase, dt_s := step_s,
+            period_s := PWM_PERIOD_S, dose_ok := dose_ok, dose_l_m3 := dose_l_m3, speed_mps := speed,
+            capacity_lps := capacity);
   side_right(opt_present := presence_right.present AND NOT height_right_in.fault, height_m := height_right_in.value,
-             lidar_mask := lidar_mask_right, lidar_rates := lidar_rate_right, dist_m := dist,
+             lidar_mask := lidar_mask_right, lidar_areas := lidar_area_right, dist_m := dist,
              sensor_ahead_m := sensor_ahead_m, lidar_ahead_m := lidar_ahead_m, lead_on_m := lead_on, lead_off_m := lead_off,
              conventional := active_mode = MODE_CONVENTIONAL, sensor := active_mode = MODE_SENSOR, slow := slow,
-             source_lidar := source_lidar, enable := enable, phase := pwm.phase);
+             source_lidar := source_lidar, enable := enable, phase := pwm.phase, dt_s := step_s,
+             period_s := PWM_PERIOD_S, dose_ok := dose_ok, dose_l_m3 := dose_l_m3, speed_mps := speed,
+             capacity_lps := capacity);
   IF side_left.clamped OR side_right.clamped THEN alarms := alarms OR ALM_SETPOINT_CLAMPED; END_IF;
   IF side_left.overflow OR side_right.overflow THEN alarms := alarms OR ALM_QUEUE_OVERFLOW; END_IF;
   IF cmd_compensate = 1 AND (side_left.lead_limited OR side_right.lead_limited) THEN
     alarms := alarms OR ALM_LEAD_LIMITED;
   END_IF;
+  (* the dose: the flow to compare next scan, the alarm, the speed it holds to *)
+  target_lps := side_left.target_lps + side_right.target_lps;
+  target_flow_lph := target_lps * 3600.0;
+  short_timer(IN := dosing AND (side_left.dose_short OR side_right.dose_short), PT := SHORT_DELAY);
+  IF short_timer.Q THEN alarms := alarms OR ALM_DOSE_SHORT; END_IF;
+  IF NOT dosing THEN
+    dose_max_speed_mps := 0.0;
+  ELSIF side_left.max_speed_mps > 0.0 AND side_right.max_speed_mps > 0.0 THEN
+    dose_max_speed_mps := MIN(side_left.max_speed_mps, side_right.max_speed_mps);
+  ELSIF side_left.max_speed_mps > 0.0 OR side_right.max_speed_mps > 0.0 THEN
+    dose_max_speed_mps := MAX(side_left.max_speed_mps, side_right.max_speed_mps);
+  END_IF;
   valves_left := side_left.valves;
   valves_right := side_right.valves;
+  pwm_shut_left := side_left.pwm_shut;
+  pwm_shut_right := side_right.pwm_shut;
   main_valve := enable;
   lamp_left := valves_left <> 0;
   lamp_right := valves_right <> 0;
   valves := valves_left OR SHL(valves_right, RIGHT_VALVES_BIT);
   IF main_valve THEN valves := valves OR MAIN_VALVE_BIT; END_IF;
 
-  (* --- flow: split between the sides by open sections, per mode -------- *)
-  IF side_left.n_open + side_right.n_open > 0 THEN
+  (* --- flow: split between the sides by their targets, per mode --------- *)
+  IF target_lps > 0.0 THEN
+    share_left := side_left.target_lps / target_lps;
+  ELSIF side_left.n_open + side_right.n_open > 0 THEN
     share_left := INT_TO_REAL(side_left.n_open) / INT_TO_REAL(side_left.n_open + side_right.n_open);
   END_IF;
   IF active_mode = MODE_SENSOR THEN

@@ -3,7 +3,7 @@
    decision is FB_Sprayer's (plc/lib). This file is the one place that
    declares the PLC's addresses; `sprayer plc build` derives the map file,
    the S7-1200 exchange DB and the README tables from it. Each section's
-   solenoid and rate setpoint is its own address in the exchange map, so
+   solenoid, PWM nozzle drive and canopy cross-section is its own address in the exchange map, so
    the section count shows here as those points.
    Modbus (OpenPLC): %IX discrete inputs, %QX coils, %IW input registers,
    %MW holding 1024+n, %MD holding 2048+2n (high word first), %ML 4096+4n. *)
@@ -36,6 +36,16 @@ PROGRAM sprayer_main
     do_lamp_left AT %QX2.1 : BOOL;        (* guide lamp: a left section sprays *)
     do_lamp_right AT %QX2.2 : BOOL;       (* guide lamp: a right section sprays *)
     do_alarm AT %QX2.3 : BOOL;            (* alarm lamp *)
+    do_pwm_left_1 AT %QX3.0 : BOOL;       (* PWM nozzle solenoids left section 1, TRUE = shut (off-phase) *)
+    do_pwm_left_2 AT %QX3.1 : BOOL;       (* PWM nozzle solenoids left section 2 *)
+    do_pwm_left_3 AT %QX3.2 : BOOL;       (* PWM nozzle solenoids left section 3 *)
+    do_pwm_left_4 AT %QX3.3 : BOOL;       (* PWM nozzle solenoids left section 4 *)
+    do_pwm_left_5 AT %QX3.4 : BOOL;       (* PWM nozzle solenoids left section 5 *)
+    do_pwm_right_1 AT %QX4.0 : BOOL;      (* PWM nozzle solenoids right section 1, TRUE = shut (off-phase) *)
+    do_pwm_right_2 AT %QX4.1 : BOOL;      (* PWM nozzle solenoids right section 2 *)
+    do_pwm_right_3 AT %QX4.2 : BOOL;      (* PWM nozzle solenoids right section 3 *)
+    do_pwm_right_4 AT %QX4.3 : BOOL;      (* PWM nozzle solenoids right section 4 *)
+    do_pwm_right_5 AT %QX4.4 : BOOL;      (* PWM nozzle solenoids right section 5 *)
   END_VAR
   (* --- commands and setpoints from the gateway / HMI --- *)
   VAR
@@ -51,16 +61,20 @@ PROGRAM sprayer_main
     cfg_valve_open_s AT %MD3 : REAL;      (* delay from valve command to spray, s *)
     cfg_valve_close_s AT %MD4 : REAL;     (* delay from valve command to spray stop, s *)
     log_req_seq AT %MD5 : UDINT;          (* flow-log record wanted by the gateway *)
-    lidar_rate_left_1 AT %MD6 : REAL;     (* LiDAR rate setpoint left section 1, % *)
-    lidar_rate_left_2 AT %MD7 : REAL;     (* LiDAR rate setpoint left section 2, % *)
-    lidar_rate_left_3 AT %MD8 : REAL;     (* LiDAR rate setpoint left section 3, % *)
-    lidar_rate_left_4 AT %MD9 : REAL;     (* LiDAR rate setpoint left section 4, % *)
-    lidar_rate_left_5 AT %MD10 : REAL;    (* LiDAR rate setpoint left section 5, % *)
-    lidar_rate_right_1 AT %MD11 : REAL;   (* LiDAR rate setpoint right section 1, % *)
-    lidar_rate_right_2 AT %MD12 : REAL;   (* LiDAR rate setpoint right section 2, % *)
-    lidar_rate_right_3 AT %MD13 : REAL;   (* LiDAR rate setpoint right section 3, % *)
-    lidar_rate_right_4 AT %MD14 : REAL;   (* LiDAR rate setpoint right section 4, % *)
-    lidar_rate_right_5 AT %MD15 : REAL;   (* LiDAR rate setpoint right section 5, % *)
+    lidar_area_left_1 AT %MD6 : REAL;     (* LiDAR canopy cross-section left section 1, m2 *)
+    lidar_area_left_2 AT %MD7 : REAL;     (* LiDAR canopy cross-section left section 2, m2 *)
+    lidar_area_left_3 AT %MD8 : REAL;     (* LiDAR canopy cross-section left section 3, m2 *)
+    lidar_area_left_4 AT %MD9 : REAL;     (* LiDAR canopy cross-section left section 4, m2 *)
+    lidar_area_left_5 AT %MD10 : REAL;    (* LiDAR canopy cross-section left section 5, m2 *)
+    lidar_area_right_1 AT %MD11 : REAL;   (* LiDAR canopy cross-section right section 1, m2 *)
+    lidar_area_right_2 AT %MD12 : REAL;   (* LiDAR canopy cross-section right section 2, m2 *)
+    lidar_area_right_3 AT %MD13 : REAL;   (* LiDAR canopy cross-section right section 3, m2 *)
+    lidar_area_right_4 AT %MD14 : REAL;   (* LiDAR canopy cross-section right section 4, m2 *)
+    lidar_area_right_5 AT %MD15 : REAL;   (* LiDAR canopy cross-section right section 5, m2 *)
+    (* settings: in %MD, which OpenPLC's persistent storage keeps (VAR RETAIN it does not) *)
+    cfg_dose_l_m3 AT %MD16 : REAL;        (* dose, litres per m3 of canopy *)
+    cfg_nozzle_flow_lps AT %MD17 : REAL;  (* one section's nozzles at cfg_nozzle_ref_bar, l/s *)
+    cfg_nozzle_ref_bar AT %MD18 : REAL;   (* the pressure of that chart flow, bar *)
   END_VAR
   (* --- status read back by the gateway / HMI --- *)
   VAR
@@ -77,6 +91,9 @@ PROGRAM sprayer_main
     st_tot_conv_right_l AT %MD36 : REAL;  (* litres, conventional mode, right (REAL copy of tot_conv_right_l) *)
     st_tot_sensor_left_l AT %MD37 : REAL; (* litres, sensor mode, left (REAL copy of tot_sensor_left_l) *)
     st_tot_sensor_right_l AT %MD38 : REAL; (* litres, sensor mode, right (REAL copy of tot_sensor_right_l) *)
+    st_trim AT %MD39 : REAL;              (* flowmeter trim: real / charted nozzle capacity *)
+    st_target_flow_lph AT %MD40 : REAL;   (* flow the open sections should give, l/h *)
+    st_max_speed_mps AT %MD41 : REAL;     (* highest speed at which the dose can be held, m/s, 0 = not dosing *)
     st_pressure_bar AT %MD20 : REAL;      (* supply pressure, bar *)
     st_flow_lph AT %MD21 : REAL;          (* flow, l/h *)
     (* the flow-log window: %MD22-%MD33 in one block, so one request reads it whole *)
@@ -102,28 +119,28 @@ PROGRAM sprayer_main
   END_VAR
   VAR CONSTANT
     PROGRAM_VERSION : UINT := 16#0100;
-    BUILD_ID : UDINT := 16#2D521DDC;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
+    BUILD_ID : UDINT := 16#F0F9974A;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
     ADC_AT_20MA : REAL := 54612.5;        (* 16-bit current input, 0-24 mA range: room to see NE43 faults above 21 mA *)
     ADC_AT_10V : REAL := 65535.0;         (* 16-bit voltage input, 0-10 V range *)
   END_VAR
   VAR
     sprayer : FB_Sprayer;
-    rates_left : T_SectionRates;
-    rates_right : T_SectionRates;
+    areas_left : T_SectionRates;
+    areas_right : T_SectionRates;
     totals : T_Totals;
   END_VAR
 
   (* inputs to the block *)
-  rates_left[1] := lidar_rate_left_1;
-  rates_left[2] := lidar_rate_left_2;
-  rates_left[3] := lidar_rate_left_3;
-  rates_left[4] := lidar_rate_left_4;
-  rates_left[5] := lidar_rate_left_5;
-  rates_right[1] := lidar_rate_right_1;
-  rates_right[2] := lidar_rate_right_2;
-  rates_right[3] := lidar_rate_right_3;
-  rates_right[4] := lidar_rate_right_4;
-  rates_right[5] := lidar_rate_right_5;
+  areas_left[1] := lidar_area_left_1;
+  areas_left[2] := lidar_area_left_2;
+  areas_left[3] := lidar_area_left_3;
+  areas_left[4] := lidar_area_left_4;
+  areas_left[5] := lidar_area_left_5;
+  areas_right[1] := lidar_area_right_1;
+  areas_right[2] := lidar_area_right_2;
+  areas_right[3] := lidar_area_right_3;
+  areas_right[4] := lidar_area_right_4;
+  areas_right[5] := lidar_area_right_5;
   totals.conv_left_l := tot_conv_left_l;
   totals.conv_right_l := tot_conv_right_l;
   totals.sensor_left_l := tot_sensor_left_l;
@@ -137,7 +154,8 @@ PROGRAM sprayer_main
           cmd_mode := cmd_mode, cmd_source := cmd_source, cmd_compensate := cmd_compensate,
           gw_heartbeat := gw_heartbeat, speed_mps := cmd_speed_mps,
           lidar_mask_left := lidar_mask_left, lidar_mask_right := lidar_mask_right,
-          lidar_rate_left := rates_left, lidar_rate_right := rates_right,
+          lidar_area_left := areas_left, lidar_area_right := areas_right,
+          dose_l_m3 := cfg_dose_l_m3, nozzle_flow_lps := cfg_nozzle_flow_lps, nozzle_ref_bar := cfg_nozzle_ref_bar,
           sensor_ahead_m := cfg_sensor_ahead_m, lidar_ahead_m := cfg_lidar_ahead_m,
           valve_open_s := cfg_valve_open_s, valve_close_s := cfg_valve_close_s,
           log_req_seq := log_req_seq, totals := totals);
@@ -161,6 +179,16 @@ PROGRAM sprayer_main
   do_sec_right_3 := (sprayer.valves_right AND 16#0004) <> 0;
   do_sec_right_4 := (sprayer.valves_right AND 16#0008) <> 0;
   do_sec_right_5 := (sprayer.valves_right AND 16#0010) <> 0;
+  do_pwm_left_1 := (sprayer.pwm_shut_left AND 16#0001) <> 0;
+  do_pwm_left_2 := (sprayer.pwm_shut_left AND 16#0002) <> 0;
+  do_pwm_left_3 := (sprayer.pwm_shut_left AND 16#0004) <> 0;
+  do_pwm_left_4 := (sprayer.pwm_shut_left AND 16#0008) <> 0;
+  do_pwm_left_5 := (sprayer.pwm_shut_left AND 16#0010) <> 0;
+  do_pwm_right_1 := (sprayer.pwm_shut_right AND 16#0001) <> 0;
+  do_pwm_right_2 := (sprayer.pwm_shut_right AND 16#0002) <> 0;
+  do_pwm_right_3 := (sprayer.pwm_shut_right AND 16#0004) <> 0;
+  do_pwm_right_4 := (sprayer.pwm_shut_right AND 16#0008) <> 0;
+  do_pwm_right_5 := (sprayer.pwm_shut_right AND 16#0010) <> 0;
   do_main_valve := sprayer.main_valve;
   do_lamp_left := sprayer.lamp_left;
   do_lamp_right := sprayer.lamp_right;
@@ -174,6 +202,9 @@ PROGRAM sprayer_main
   st_valves := sprayer.valves;
   st_pressure_bar := sprayer.pressure_bar;
   st_flow_lph := sprayer.flow_lph;
+  st_trim := sprayer.trim_factor;
+  st_target_flow_lph := sprayer.target_flow_lph;
+  st_max_speed_mps := sprayer.dose_max_speed_mps;
   log_head_seq := sprayer.log_head_seq;
   log_oldest_seq := sprayer.log_oldest_seq;
   log_win_status := INT_TO_DINT(sprayer.log_win_status);

@@ -63,6 +63,7 @@ class LabRig:
         n = params.sections
         self._outs = [_port(plc, f"do_sec_{side}_{k}")[0] for side in SIDES for k in range(1, n + 1)]
         self._main = _port(plc, "do_main_valve")[0]
+        self._shuts = [_port(plc, f"do_pwm_{side}_{k}")[0] for side in SIDES for k in range(1, n + 1)]
         names = ("optical_left", "optical_right", "height_left", "height_right", "pressure", "flow")
         self._ins = [(_port(plc, f"ai_{nm}")[1], nm) for nm in names]
         self._last_in: list = [None] * len(names)
@@ -76,6 +77,9 @@ class LabRig:
         self.set("di_mode_sensor", False)
         self.select_source("optical")
         self.set("cfg_sensor_ahead_m", params.sensor_ahead_m)
+        # the nozzle chart the technician enters: the new nozzles' flow, not what wear made of it
+        self.set("cfg_nozzle_flow_lps", params.nozzle_flow_lps * params.nozzles_per_section)
+        self.set("cfg_nozzle_ref_bar", params.nozzle_ref_pressure_bar)
         self.configure(mode="sensor", compensate=False)
 
     def drive_at(self, speed_mps: float) -> PlantParams:
@@ -112,6 +116,10 @@ class LabRig:
         self.set("cfg_valve_open_s", float(open_s))
         self.set("cfg_valve_close_s", float(close_s))
 
+    def set_dose(self, dose_l_m3: float) -> None:
+        """The dose the LiDAR sections are sprayed at, litres per m3 of canopy."""
+        self.set("cfg_dose_l_m3", float(dose_l_m3))
+
     def totals_l(self) -> dict[str, float]:
         return {k: float(self.get(f"tot_{k}_l")) for k in ("conv_left", "conv_right", "sensor_left", "sensor_right")}
 
@@ -122,7 +130,7 @@ class LabRig:
         self._drive(round(seconds / self.tick_s), None, math.inf, False)
 
     def run_pass(self, course: Course, rng: random.Random, *, wait_spray_stop: bool = True,
-                 detail: bool = False, hook=None) -> PassTrace:
+                 detail: bool = False, flows: bool = False, hook=None) -> PassTrace:
         """Drive the course from x = 0 to its end (and on until the spray stops, if asked).
         hook(plant), when given, runs before every PLC scan: the place for whatever else
         talks to the PLC meanwhile (a gateway writing LiDAR setpoints over Modbus)."""
@@ -133,6 +141,8 @@ class LabRig:
         rec: dict[str, list] = {"t": [], "x": [], "left": [], "right": [], "litres": [0.0]}
         if detail:
             rec.update(optical_left=[], valve_cmd_left=[], valve_open_left=[], pipe_bar_left=[])
+        if flows:
+            rec["section_flow"] = []             # l/s per section (left 1..n, right 1..n) per plant step
         limit = round((course.length_m / (self.params.speed_mps * 0.7) + MAX_RUN_ON_S) / self.tick_s)
         # when waiting for the spray to stop, first let the last sensor report reach the
         # nozzles (the PLC may still hold a valve command for it); else stop at the course end
@@ -152,24 +162,28 @@ class LabRig:
         """Up to max_ticks PLC scans, the plant sub-stepped in between; stops once the
         nozzles are past end_x (and, if asked, the spray has stopped and the valves shut)."""
         plant, plc = self.plant, self.plc
-        outs, main, ins, set_speed = self._outs, self._main, self._ins, self._set_speed
+        outs, main, ins, set_speed, shuts = self._outs, self._main, self._ins, self._set_speed, self._shuts
         sub = self._substeps
         gnss_every = max(1, round(self.params.gnss_period_s / self.tick_s))
         detail = record is not None and "optical_left" in record
+        flows = record.get("section_flow") if record is not None else None
         n_sec = self.params.sections
         if record is not None:
             rt, rx, rl, rr, litres = record["t"], record["x"], record["left"], record["right"], record["litres"]
         for _ in range(max_ticks):
             cmds = [bool(g()) for g in outs]
             mv = bool(main())
+            shut = [bool(g()) for g in shuts]
             for _ in range(sub):
-                inp = plant.step(cmds, mv)
+                inp = plant.step(cmds, mv, shut)
                 if record is not None:
                     rt.append(plant.t)
                     rx.append(plant.x)
                     rl.append(plant.spray_left)
                     rr.append(plant.spray_right)
                     litres[0] += plant.total_flow_lps * plant.step_s
+                    if flows is not None:
+                        flows.append(tuple(plant.section_flow_lps))
                     if detail:
                         record["optical_left"].append(inp.optical_left)
                         record["valve_cmd_left"].append(sum(int(c) << k for k, c in enumerate(cmds[:n_sec])))

@@ -2,7 +2,9 @@
 
 A target occupies [x_start, x_end) along the path (m, measured at the point the
 nozzles and sensors travel along), a vertical band [z_low, z_high] (m) and lies
-`lateral_m` from the sensor on the `side` ("left" or "right").
+`lateral_m` from the sensor on the `side` ("left" or "right"); a canopy reaches
+`depth_m` from its near face to the row centre, so its volume on this side is
+length x (z_high - z_low) x depth_m.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ class Target:
     z_high: float      # top (m above ground)
     lateral_m: float   # distance from the optical sensor (m)
     side: str = "left"
+    depth_m: float = 0.7  # canopy depth behind the near face, to the row centre (m)
 
     @property
     def x_end(self) -> float:
@@ -47,6 +50,8 @@ def validate_course(course: Course, speed_mps: float, tick_s: float, *, where: s
                              f"({step:.4f} m at {speed_mps:.3f} m/s and a {tick_s * 1000:g} ms scan)")
         if t.z_high <= t.z_low:
             raise ParamError(f"{name}.z_high = {t.z_high} m: must be above z_low = {t.z_low} m")
+        if not t.depth_m > 0:
+            raise ParamError(f"{name}.depth_m = {t.depth_m} m: must be > 0")
         if t.lateral_m <= 0:
             raise ParamError(f"{name}.lateral_m = {t.lateral_m} m: must be > 0")
         if t.x_start < last_end[t.side]:
@@ -116,6 +121,7 @@ def orchard_row(rng: random.Random, *, trees: int = 10, spacing_m: float = 4.0,
                 continue
             width = min(max(rng.gauss(canopy_m, canopy_sd_m), 0.5), spacing_m - 0.2)
             top = max(rng.gauss(height_m, height_sd_m), trunk_m + 0.5)
-            targets.append(Target(centre - width / 2, width, trunk_m, top, lateral_m, side))
+            # the canopy's depth grows with its width (no draw of its own: the rows stay as they were)
+            targets.append(Target(centre - width / 2, width, trunk_m, top, lateral_m, side, 0.3 * width))
     targets.sort(key=lambda t: (t.x_start, t.side))
     return Course(tuple(targets), run_in_m + spacing_m * trees + run_out_m)

@@ -17,6 +17,11 @@ the delays of seed 001 (Khodabakhshian & Javadpour 2021), Tables 2-4:
   opens and closes early (compensation on): the valve command then lasts only
   0.36 s - (0.57 - 0.32) s = 0.11 s, longer than the 0.04 s opening delay.
 
+The dose law (PLC) meets the physics that make a charted flow wrong: nozzle flow
+q = q_chart x wear x sqrt(p / p_ref) at the pressure in the pipe, the pump's
+pressure sagging with the flow drawn (regulator minus line loss k q^2), PWM
+nozzle solenoids with their own response, and a flowmeter with lag and noise.
+
 Departures from the seed, on purpose: the nozzle gives 1.5 l/min rather than
 1.8 l/min so that ten open sections (900 l/h) stay inside the 0-1000 l/h
 flowmeter range; the regulator holds 1.85 bar so that the 1.5 bar cutoff of
@@ -76,6 +81,10 @@ class PlantParams:
     nozzle_flow_lps: float = 1.5 / 60.0     # flow of one nozzle at the reference pressure (l/s)
     nozzle_ref_pressure_bar: float = 1.72   # reference pressure, seed 2.2: 172 kPa (bar)
     nozzles_per_section: int = 1
+    nozzle_wear: float = 1.0                # flow of the nozzles / their chart flow (worn: 1.15)
+    # PWM nozzle solenoids at the nozzles (normally open; the PLC shuts them for a pulse's off-phase)
+    pwm_open_delay_s: float = 0.004         # from release to open (s)
+    pwm_close_delay_s: float = 0.006        # from energizing to shut (s)
     check_valve_bar: float = 0.3            # anti-drip check valve closes below this (bar)
     spray_on_fraction: float = 0.5          # a nozzle "sprays" at or above this fraction of its flow
 
@@ -114,12 +123,12 @@ _NONNEGATIVE = (
     "speed_noise_rel", "optical_noise_m", "detect_latency_s", "detect_latency_sd_s",
     "valve_open_delay_s", "valve_open_jitter_s", "valve_close_delay_s", "valve_close_jitter_s",
     "line_loss_bar_per_lps2", "pipe_drain_jitter_rel", "check_valve_bar", "flow_noise_rel",
-    "sensor_ahead_m",
+    "sensor_ahead_m", "pwm_open_delay_s", "pwm_close_delay_s",
 )
 _POSITIVE = (
     "speed_mps", "speed_noise_tau_s", "gnss_period_s", "plant_step_s", "optical_height_m", "section_band_m",
     "optical_range_m", "height_range_m", "regulator_pressure_bar", "pump_tau_s", "manifold_tau_s",
-    "pipe_fill_tau_s", "pipe_drain_tau_s", "nozzle_flow_lps", "nozzle_ref_pressure_bar",
+    "pipe_fill_tau_s", "pipe_drain_tau_s", "nozzle_flow_lps", "nozzle_ref_pressure_bar", "nozzle_wear",
     "pressure_fs_bar", "flow_fs_lps", "flowmeter_tau_s",
 )
 

@@ -2,10 +2,11 @@
 nozzles, pump/manifold, pressure transmitter and flowmeter.
 
 It is stepped once per PLC scan. In: the PLC's outputs (one bool per section, left
-1..N then right 1..N, and the main valve). Out: the PLC's raw analog inputs in
+1..N then right 1..N, the main valve, and optionally the PWM nozzle solenoids: TRUE =
+held shut, same order). Out: the PLC's raw analog inputs in
 `inputs`, and what really happened at the nozzles (`spray_left` / `spray_right`, a
 bit per section that sprays at or above the threshold flow), which is what the lab
-measures. Plain Python floats on purpose: one step must cost a few microseconds.
+measures; `section_flow_lps` is each section's nozzle flow. Plain Python floats on purpose: one step must cost a few microseconds.
 """
 from __future__ import annotations
 
@@ -77,7 +78,7 @@ class SprayerPlant:
         self._a_manifold = 1 - math.exp(-step_s / p.manifold_tau_s)
         self._a_pump = 1 - math.exp(-step_s / p.pump_tau_s)
         self._a_meter = 1 - math.exp(-step_s / p.flowmeter_tau_s)
-        self._q_ref = p.nozzle_flow_lps * p.nozzles_per_section
+        self._q_ref = p.nozzle_flow_lps * p.nozzles_per_section * p.nozzle_wear
         self._inv_p_ref = 1.0 / p.nozzle_ref_pressure_bar
         self._p_on = p.spray_on_pressure_bar
         self._flow_sd = p.flow_noise_rel * p.flow_fs_lps
@@ -92,6 +93,10 @@ class SprayerPlant:
         self.deadline = [0.0] * (2 * n)
         self.pipe_bar = [0.0] * (2 * n)
         self._decay = [1.0] * (2 * n)
+        self.nozzle_open = [True] * (2 * n)        # PWM solenoids, normally open
+        self._nozzle_cmd = [True] * (2 * n)
+        self._nozzle_at = [0.0] * (2 * n)          # when the commanded nozzle state takes hold
+        self.section_flow_lps = [0.0] * (2 * n)
         self.total_flow_lps = 0.0
         self.spray_left = 0
         self.spray_right = 0
@@ -130,8 +135,9 @@ class SprayerPlant:
             return volt_raw(d, p.optical_range_m), height
         return RAW_MAX, height
 
-    def step(self, sections: list[bool], main_valve: bool) -> PlantInputs:
-        """Advance one step (step_s) under the given PLC outputs; returns the PLC's inputs."""
+    def step(self, sections: list[bool], main_valve: bool, shut: list[bool] | None = None) -> PlantInputs:
+        """Advance one step (step_s) under the given PLC outputs; returns the PLC's inputs.
+        shut: the PWM nozzle solenoids held shut (None: all released, i.e. open)."""
         p = self.params
         rng = self.rng
         dt = self.step_s
@@ -152,7 +158,16 @@ class SprayerPlant:
         a_fill, p_on, p_check = self._a_fill, self._p_on, p.check_valve_bar
         q_total = 0.0
         spray = 0
+        flows = self.section_flow_lps
+        nozzle_open, nozzle_cmd, nozzle_at = self.nozzle_open, self._nozzle_cmd, self._nozzle_at
         for i in range(len(state)):
+            if shut is not None:
+                want_open = not shut[i]
+                if want_open != nozzle_cmd[i]:
+                    nozzle_cmd[i] = want_open
+                    nozzle_at[i] = t0 + (p.pwm_open_delay_s if want_open else p.pwm_close_delay_s)
+                if nozzle_open[i] != want_open and t >= nozzle_at[i]:
+                    nozzle_open[i] = want_open
             cmd = sections[i]
             s = state[i]
             if s == CLOSED:
@@ -160,6 +175,7 @@ class SprayerPlant:
                     state[i] = s = OPENING
                     deadline[i] = t0 + gamma_draw(rng, p.valve_open_delay_s, p.valve_open_jitter_s)
                 elif pipe[i] == 0.0:
+                    flows[i] = 0.0
                     continue
             elif s == OPEN:
                 if not cmd:
@@ -180,15 +196,18 @@ class SprayerPlant:
             pb = pipe[i]
             if s == OPEN or s == CLOSING:
                 pb += (pm - pb) * a_fill
-            else:
-                pb *= decay[i]
+            elif nozzle_open[i]:
+                pb *= decay[i]           # a shut nozzle holds the pipe's pressure
                 if pb < _DRAINED_BAR:
                     pb = 0.0
             pipe[i] = pb
-            if pb > p_check:
-                q_total += self._q_ref * math.sqrt(pb * self._inv_p_ref)
+            q = 0.0
+            if pb > p_check and nozzle_open[i]:
+                q = self._q_ref * math.sqrt(pb * self._inv_p_ref)
                 if pb >= p_on:
                     spray |= 1 << i
+            flows[i] = q
+            q_total += q
         n = self.n_sections
         self.spray_left = spray & ((1 << n) - 1)
         self.spray_right = spray >> n

@@ -82,14 +82,18 @@ def test_negative_lidar_offset_is_refused(rig):
 
 def test_a_thin_canopy_gets_a_proportionally_short_pwm_duty(rig):
     plc, link = rig
+    # the dose law's settings (the flowmeter reads 0 here, so the trim holds at 1)
+    link.write({"cfg_dose_l_m3": 0.033, "cfg_nozzle_flow_lps": 0.025, "cfg_nozzle_ref_bar": 1.72})
     feed = LidarFeed(link, UST10LX_BEAMS, UST10LX_ANGLE_MIN, UST10LX_ANGLE_INCREMENT)
-    ranges = scan_with_canopy(0.6, 1.0, 1.9, side=+1.0)   # 0.4 m deep: 40 %
+    ranges = scan_with_canopy(0.6, 1.0, 1.9, side=+1.0)   # 0.4 m deep, 0.4 m of the 0.6 m band
     on = ticks = 0
     for i in range(120):                                   # 3 s at 40 Hz, 30 PWM periods
         sp = feed.push(ranges, 1.5)
         for _ in range(2 if i % 2 else 3):                 # 25 ms of 10 ms scans on average
             plc.scan(1)
-            on += bool(plc.get("instance0.do_sec_right_1"))
+            on += bool(plc.get("instance0.do_sec_right_1")) and not plc.get("instance0.do_pwm_right_1")
             ticks += 1
-    assert sp.rates_right[0] == pytest.approx(40.0, abs=0.5)
-    assert on / ticks == pytest.approx(0.40, abs=0.02)
+    area = sp.areas_right[0]
+    assert area == pytest.approx(0.4 * 0.4, rel=0.1)
+    # duty = dose x cross-section x speed / the nozzles' flow at 3 bar
+    assert on / ticks == pytest.approx(0.033 * area * 1.5 / (0.025 * (3.0 / 1.72) ** 0.5), abs=0.02)

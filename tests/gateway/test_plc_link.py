@@ -122,7 +122,7 @@ def test_s7_link_reaches_the_same_exchange_map(plc):
 
 def test_map_file_names_every_variable_the_link_uses():
     m = load()
-    for name in ("cmd_mode", "gw_heartbeat", "lidar_mask_left", "lidar_rate_right_5", "log_req_seq", "tot_sensor_left_l"):
+    for name in ("cmd_mode", "gw_heartbeat", "lidar_mask_left", "lidar_area_right_5", "log_req_seq", "tot_sensor_left_l"):
         assert m[name].writer in ("gateway", "plc")
 
 

@@ -108,14 +108,42 @@ def lookahead(p: Prog):
 def pwm(p: Prog):
     p.inp("dt_s", "REAL", "0.01")
     p.inp("period", "REAL", "0.1")
-    p.inp("duty", "REAL", "0.5")
-    p.inp("offset", "REAL", "0.2")
     p.locals.append("clk : FB_PwmClock;")
     p.body.append("clk(dt_s := dt_s, period_s := period);")
     p.out("o_phase", "REAL", "clk.phase")
-    p.out("o_on", "BOOL", "FC_PwmOn(phase := clk.phase, duty := duty, offset := offset)")
-    return {"dt_s": uniform(0.0, 0.05, (0.01, 0.0)), "period": uniform(0.0, 0.5, (0.1, 0.0)),
-            "duty": uniform(-0.2, 1.2, (0.0, 1.0, 0.5)), "offset": uniform(0.0, 1.0, (0.0, 0.2, 0.8))}
+    return {"dt_s": uniform(0.0, 0.05, (0.01, 0.0)), "period": uniform(0.0, 0.5, (0.1, 0.0))}
+
+
+def pwm_bank(p: Prog):
+    p.inp("want", "WORD")
+    for k in range(1, 6):
+        p.inp(f"duty{k}", "REAL", "0.5")
+    p.inp("n", "INT", "5")
+    p.inp("dt_s", "REAL", "0.01")
+    p.inp("period", "REAL", "0.1")
+    p.locals += ["clk : FB_PwmClock;", "blk : FB_PwmBank;", "duty : T_SectionRates;"]
+    p.body += [f"duty[{k}] := duty{k};" for k in range(1, 6)]
+    p.body += ["clk(dt_s := dt_s, period_s := period);",
+               "blk(want := want, duty := duty, n_sections := n, phase := clk.phase, dt_s := dt_s, period_s := period);"]
+    p.out("o_open", "WORD", "blk.open_mask")
+    duty = uniform(0.0, 1.0, (0.0, 1.0, 0.35, 0.05, -0.2, 1.2, float("nan")))
+    return {"want": lambda rng: rng.choice([0, 0b11111, rng.randint(0, 31), rng.randint(0, 65535)]),
+            **{f"duty{k}": duty for k in range(1, 6)}, "n": ints(-1, 7),
+            "dt_s": uniform(0.0, 0.05, (0.01, 0.0, 0.001)), "period": uniform(0.0, 0.5, (0.1, 0.0))}
+
+
+def flow_trim(p: Prog):
+    p.inp("target", "REAL", "300.0")
+    p.inp("measured", "REAL", "300.0")
+    p.inp("run", "BOOL", "TRUE")
+    p.inp("dt_s", "REAL", "0.01")
+    p.locals.append("blk : FB_FlowTrim;")
+    p.body.append("blk(target_lph := target, measured_lph := measured, run := run, dt_s := dt_s);")
+    p.out("o_factor", "REAL", "blk.factor")
+    p.out("o_limit", "BOOL", "blk.at_limit")
+    return {"target": uniform(0.0, 900.0, (0.0, 10.0, 300.0, -5.0, float("nan"))),
+            "measured": uniform(0.0, 1000.0, (0.0, 300.0, 345.0, float("nan"))),
+            "run": lambda rng: rng.random() < 0.85, "dt_s": uniform(0.0, 0.05, (0.01, 0.0, 2.0))}
 
 
 def totalizer(p: Prog):
@@ -176,7 +204,7 @@ def side(p: Prog):
     p.inp("height", "REAL", "2.0")
     p.inp("mask", "WORD")
     for k in range(1, 6):
-        p.inp(f"rate{k}", "REAL")
+        p.inp(f"area{k}", "REAL")
     p.inp("dist", "REAL", "0.0167")
     p.inp("sensor_ahead", "REAL", "1.0")
     p.inp("lidar_ahead", "REAL", "0.5")
@@ -185,22 +213,30 @@ def side(p: Prog):
     for b in ("conventional", "sensor", "slow", "source_lidar", "enable"):
         p.inp(b, "BOOL")
     p.inp("dt_s", "REAL", "0.01")
-    p.locals += ["blk : FB_Side;", "clk : FB_PwmClock;", "rates : T_SectionRates;"]
-    p.body += [f"rates[{k}] := rate{k};" for k in range(1, 6)]
+    p.inp("dose_ok", "BOOL", "TRUE")
+    p.inp("dose", "REAL", "0.033")
+    p.inp("speed", "REAL", "1.67")
+    p.inp("capacity", "REAL", "0.03")
+    p.locals += ["blk : FB_Side;", "clk : FB_PwmClock;", "areas : T_SectionRates;"]
+    p.body += [f"areas[{k}] := area{k};" for k in range(1, 6)]
     p.body += ["clk(dt_s := dt_s, period_s := 0.1);",
-               "blk(opt_present := present, height_m := height, lidar_mask := mask, lidar_rates := rates, "
+               "blk(opt_present := present, height_m := height, lidar_mask := mask, lidar_areas := areas, "
                "dist_m := dist, sensor_ahead_m := sensor_ahead, lidar_ahead_m := lidar_ahead, lead_on_m := lead_on, "
                "lead_off_m := lead_off, conventional := conventional, sensor := sensor, slow := slow, "
-               "source_lidar := source_lidar, enable := enable, phase := clk.phase);"]
-    for o, t in (("valves", "WORD"), ("n_open", "INT"), ("clamped", "BOOL"), ("overflow", "BOOL"),
+               "source_lidar := source_lidar, enable := enable, phase := clk.phase, dt_s := dt_s, period_s := 0.1, "
+               "dose_ok := dose_ok, dose_l_m3 := dose, speed_mps := speed, capacity_lps := capacity);"]
+    for o, t in (("valves", "WORD"), ("pwm_shut", "WORD"), ("n_open", "INT"), ("target_lps", "REAL"),
+                 ("dose_short", "BOOL"), ("max_speed_mps", "REAL"), ("clamped", "BOOL"), ("overflow", "BOOL"),
                  ("lead_limited", "BOOL")):
         p.out(f"o_{o}", t, f"blk.{o}")
-    # out-of-range and NaN setpoints are clamped; most scans stay in range so the PWM has rates to run
-    rate = uniform(0.0, 100.0, (0.0, 25.0, 100.0, -5.0, 150.0, float("nan")))
+    # out-of-range and NaN cross-sections are clamped; most scans stay in range so the dose law has work
+    rate = uniform(0.0, 0.8, (0.0, 0.15, 0.6, -5.0, 150.0, float("nan")))
     mostly = lambda rng: rng.random() < 0.8      # noqa: E731
     return {"height": uniform(0.0, 5.0, (0.6, 1.2, 2.3)),
             "mask": lambda rng: rng.choice([0, 0b11111, rng.randint(0, 31), rng.randint(0, 65535)]),
-            **{f"rate{k}": rate for k in range(1, 6)},
+            **{f"area{k}": rate for k in range(1, 6)},
+            "dose_ok": mostly, "dose": uniform(0.0, 0.2, (0.033,)), "speed": uniform(0.0, 3.0, (1.67, 0.0)),
+            "capacity": uniform(0.0, 0.06, (0.0, 0.03)),
             "dist": uniform(0.0, 0.05, (0.0, 0.0167, -0.01)), "sensor_ahead": uniform(0.0, 2.0, (1.0,)),
             "lidar_ahead": uniform(0.0, 2.0, (0.5,)), "lead_on": uniform(0.0, 1.0, (0.2, 2.5)),
             "lead_off": uniform(0.0, 1.0, (0.3,)), "enable": mostly, "sensor": mostly,
@@ -211,6 +247,7 @@ def side(p: Prog):
 BLOCKS = [("FB_Analog420", analog_420, 2000), ("FB_AnalogVolt", analog_volt, 2000),
           ("FB_PressureGuard", pressure_guard, 5000), ("FB_OpticalPresence", optical_presence, 2000),
           ("FC_HeightMask", height_mask, 2000), ("FB_LookAhead", lookahead, 5000), ("FB_PwmClock", pwm, 3000),
+          ("FB_PwmBank", pwm_bank, 5000), ("FB_FlowTrim", flow_trim, 5000),
           ("FB_Totalizer", totalizer, 3000), ("FB_FlowLog", flow_log, 5000), ("FB_Heartbeat", heartbeat, 3000),
           ("FB_ScanClock", scan_clock, 3000),
           ("FB_Side", side, 5000)]

@@ -15,8 +15,9 @@ SCAN_S = 0.01                   # the program's 10 ms task
 IO = {"main": "%IX0.0", "estop_ok": "%IX0.1", "mode_sensor": "%IX0.2", "pressure": "%IW0", "flow": "%IW1",
       "opt_l": "%IW2", "opt_r": "%IW3", "h_l": "%IW4", "h_r": "%IW5", "mode": "%MW0", "source": "%MW1",
       "comp": "%MW2", "hb": "%MW3", "mask_l": "%MW4", "mask_r": "%MW5", "speed": "%MD0", "sensor_ahead": "%MD1",
-      "lidar_ahead": "%MD2", "open_s": "%MD3", "close_s": "%MD4", "log_req": "%MD5"}
-RATES = [f"%MD{6 + k}" for k in range(10)]
+      "lidar_ahead": "%MD2", "open_s": "%MD3", "close_s": "%MD4", "log_req": "%MD5",
+      "dose": "%MD16", "nozzle_lps": "%MD17", "nozzle_bar": "%MD18"}
+AREAS = [f"%MD{6 + k}" for k in range(10)]       # LiDAR canopy cross-sections, m2
 
 
 def bar(p: float) -> int:
@@ -46,8 +47,8 @@ class Script:
             self.events.append((self.scan, IO[k], v))
         return self
 
-    def rates(self, left: list[float], right: list[float]) -> "Script":
-        for addr, v in zip(RATES, left + right):
+    def areas(self, left: list[float], right: list[float]) -> "Script":
+        for addr, v in zip(AREAS, left + right):
             self.events.append((self.scan, addr, v))
         return self
 
@@ -64,6 +65,7 @@ class Script:
 
     def ready(self, mode: int) -> "Script":
         self.set(main=True, estop_ok=True, mode=mode, speed=6.0 / 3.6, pressure=bar(3.0), flow=lph(400.0),
+                 dose=0.033, nozzle_lps=0.025, nozzle_bar=1.72,
                  opt_l=metres(None, 3.0), opt_r=metres(None, 3.0), h_l=metres(2.0, 5.0), h_r=metres(1.2, 5.0))
         return self.hold(1.0)
 
@@ -106,14 +108,20 @@ def test_pressure_cutoff_dips_wire_break_and_estop(openplc):
 
 def test_heartbeat_speed_mode_and_source_changes(openplc):
     s = Script().ready(mode=2)
-    s.set(mask_l=0b00111, mask_r=0b11111).rates([40.0, 55.5, 70.0, 100.0, 25.0], [100.0] * 5).hold(1.0)
+    s.set(mask_l=0b00111, mask_r=0b11111).areas([0.24, 0.33, 0.42, 0.6, 0.15], [0.6] * 5).hold(1.0)
     s.beating = False
     s.hold(0.5)                                  # heartbeat stale: back to the optical sensors
     s.beating = True
     s.hold(0.5)
     for v in (0.0, 0.2, -1.0, 45.0, math.nan, math.inf, 1.7):
         s.set(speed=v).hold(0.3)                 # standstill and implausible speeds
-    s.rates([-5.0, math.nan, 150.0, 100.0, 0.0], [12.5, 37.5, 62.5, 87.5, 99.9]).hold(0.5)
+    s.areas([-5.0, math.nan, 150.0, 1.0, 0.0], [0.075, 0.225, 0.375, 0.525, 0.6]).hold(0.5)
+    # the dose law's settings: absurd, zero, NaN, a worn chart; then the flow far from the target
+    for dose, lps, ref in ((2.0, 0.025, 1.72), (0.0, 0.025, 1.72), (math.nan, 0.025, 1.72), (0.033, 0.0, 1.72),
+                           (0.033, 0.025, -1.0), (0.05, 0.02, 3.0), (0.033, 0.025, 1.72)):
+        s.set(dose=dose, nozzle_lps=lps, nozzle_bar=ref).hold(0.3)
+    for q in (50.0, 900.0, 990.0, 0.0, 400.0):
+        s.set(flow=lph(q)).hold(1.5)                 # the trim pulled both ways, to its bounds and back
     for mode, source in ((1, 0), (2, 1), (0, 0), (2, 0), (3, 0), (-1, 0), (2, 7)):
         s.set(mode=mode, source=source).hold(0.3)
     s.set(mode_sensor=True).hold(0.3).set(mode_sensor=False).hold(0.3)
@@ -131,7 +139,7 @@ def test_trees_at_6_kmh_with_and_without_compensation_and_flow_log_reads(openplc
     s.set(source=0, lidar_ahead=1.5)
     for k in range(8):                           # LiDAR sections following a canopy profile
         s.set(mask_l=(0b11111 >> (k % 4)), mask_r=(0b00011 << (k % 3)))
-        s.rates([20.0 + 10 * k] * 5, [100.0 - 7.5 * k] * 5).hold(0.4, read_log=True)
+        s.areas([0.12 + 0.06 * k] * 5, [0.6 - 0.045 * k] * 5).hold(0.4, read_log=True)
     s.hold(3.0, read_log=True)
     assert_same(openplc, s, "sprayer_trees.st")
 
@@ -144,7 +152,7 @@ def _random_inputs(rng: random.Random, nscans: int) -> list[tuple[int, str, obje
             return rng.choice([0, 65535, ma_counts(2.0), ma_counts(23.0), rng.randint(0, 65535)])
         return rng.randint(0, 65535) if r < 0.1 else None
 
-    events = []
+    events = [(0, IO["dose"], 0.033), (0, IO["nozzle_lps"], 0.025), (0, IO["nozzle_bar"], 1.72)]
     state = {"p": 3.0, "q": 300.0, "ol": None, "or": None, "hl": 3.0, "hr": 2.0, "v": 1.6}
     hb = 0
     for s in range(nscans):
@@ -187,10 +195,14 @@ def _random_inputs(rng: random.Random, nscans: int) -> list[tuple[int, str, obje
             events.append((s, IO["mask_l"], rng.randint(0, 31)))
             events.append((s, IO["mask_r"], rng.choice([rng.randint(0, 31), rng.randint(0, 65535)])))
         if rng.random() < 0.02:
-            for addr in RATES:
+            for addr in AREAS:
                 r = rng.random()
-                events.append((s, addr, rng.uniform(0.0, 100.0) if r < 0.9 else
-                               rng.choice([-10.0, 250.0, math.nan, 100.0, 0.0])))
+                events.append((s, addr, rng.uniform(0.0, 0.8) if r < 0.9 else
+                               rng.choice([-10.0, 250.0, math.nan, 3.0, 0.0])))
+        if rng.random() < 0.002:
+            events.append((s, IO["dose"], rng.choice([0.033, 0.033, rng.uniform(0.0, 0.2), 0.0, -1.0, 5.0, math.nan])))
+            events.append((s, IO["nozzle_lps"], rng.choice([0.025, 0.025, rng.uniform(0.0, 0.1), 0.0])))
+            events.append((s, IO["nozzle_bar"], rng.choice([1.72, 1.72, rng.uniform(0.5, 12.0)])))
         if rng.random() < 0.05:
             events.append((s, IO["log_req"], rng.randint(0, 2 + s // 50)))
     return events

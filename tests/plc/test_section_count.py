@@ -35,9 +35,10 @@ def test_every_statement_of_the_section_count_agrees_with_fb_sides():
     look = pou("FB_LookAhead")
     assert int_init(decl(look, "RATE_SECTIONS")) == n
     assert int_init(decl(look, "n_sections")) == n
+    assert int_init(decl(pou("FB_PwmBank"), "BANK_SECTIONS")) == n
     wrapper = pou("sprayer_main")
     names = [d.name for b in wrapper.blocks for d in b.decls if d.address]
-    for stem in ("do_sec_left", "do_sec_right", "lidar_rate_left", "lidar_rate_right"):
+    for stem in ("do_sec_left", "do_sec_right", "lidar_area_left", "lidar_area_right", "do_pwm_left", "do_pwm_right"):
         found = sorted(int(m[1]) for x in names if (m := re.fullmatch(rf"{stem}_(\d+)", x)))
         assert found == list(range(1, n + 1)), stem
     assert SECTIONS == n                              # the tests' rig

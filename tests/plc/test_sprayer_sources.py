@@ -17,10 +17,10 @@ class Gateway:
         self.beat = 0
         self.alive = True
 
-    def lidar(self, side: str, mask: int, rates=(100.0,) * 5) -> None:
+    def lidar(self, side: str, mask: int, areas=(0.6,) * 5) -> None:
         self.rig.set(f"lidar_mask_{side}", mask)
-        for k, rate in enumerate(rates, start=1):
-            self.rig.set(f"lidar_rate_{side}_{k}", rate)
+        for k, area in enumerate(areas, start=1):
+            self.rig.set(f"lidar_area_{side}_{k}", area)
 
     def run(self, seconds: float) -> None:
         for _ in range(round(seconds / 0.1)):
@@ -85,30 +85,18 @@ def test_optical_only_command_ignores_fresh_lidar(rig):
 
 
 @pytest.mark.parametrize("bad", [math.nan, -5.0, 250.0])
-def test_out_of_range_setpoints_are_clamped_and_flagged(rig, bad):
+def test_out_of_range_cross_sections_are_clamped_and_flagged(rig, bad):
     gw = Gateway(rig)
-    gw.lidar("left", 0b00001, rates=(bad, 100.0, 100.0, 100.0, 100.0))
+    rig.set("cfg_dose_l_m3", 0.033)
+    rig.set("cfg_nozzle_flow_lps", 0.025)
+    rig.set("cfg_nozzle_ref_bar", 1.72)
+    gw.lidar("left", 0b00001, areas=(bad, 0.6, 0.6, 0.6, 0.6))
     gw.run(0.5)
     assert rig.alarms() & const(rig, "ALM_SETPOINT_CLAMPED")
-    # over 100 % is clamped to full flow; NaN and negative to closed
-    seen_open = False
-    for _ in range(100):                 # one full PWM period
+    # above the limit is clamped to the largest canopy (more than the nozzles give: steady open);
+    # NaN and negative to none (the section valve follows the mask, its nozzles stay shut)
+    sprayed = 0
+    for _ in range(100):                 # ten PWM periods
         rig.scan(1)
-        seen_open |= rig.valves("left")[0]
-    assert seen_open is (bad > 100.0)
-
-
-def test_rate_setpoint_sets_the_pwm_duty(rig):
-    gw = Gateway(rig)
-    gw.lidar("left", 0b00001, rates=(40.0, 0, 0, 0, 0))
-    gw.run(0.5)
-    on = 0
-    scans = 300                          # three PWM periods
-    for _ in range(scans):
-        if _ % 10 == 0:
-            gw.beat += 1
-            rig.set("gw_heartbeat", gw.beat)
-        rig.scan(1)
-        on += rig.valves("left")[0]
-    assert abs(on / scans - 0.40) <= 0.02
-    assert rig.alarms() & const(rig, "ALM_SETPOINT_CLAMPED") == 0
+        sprayed += rig.valves("left")[0] and not rig.get("do_pwm_left_1")
+    assert sprayed == (100 if bad > 100.0 else 0)
