@@ -15,9 +15,12 @@ from gateway.plc.exchange_map import ExchangeMap
 
 SIDES = ("left", "right")
 # limits of the operator-entered settings, by the unit their name ends in
-SETTING_LIMITS = {"_m": (0.0, 20.0), "_s": (0.0, 5.0)}
-COMMAND_FIELDS = ("mode", "source", "compensate", "settings")
-ADMIN_FIELDS = ("settings",)  # valve delays, look-ahead distances, any dose limit: the admin's alone
+SETTING_LIMITS = {"_m": (0.0, 20.0), "_s": (0.0, 5.0), "_lps": (0.001, 0.5), "_bar": (0.5, 10.0)}
+COMMAND_FIELDS = ("mode", "source", "compensate", "dose", "settings")
+ADMIN_FIELDS = ("settings",)  # valve delays, look-ahead distances, the nozzle chart: the admin's alone
+DOSE_VAR = "cfg_dose_l_m3"    # the dose is the operator's: what the block is sprayed at
+# 1 ml to 1 l per m3 of canopy (seed 000's k is 0.033); the PLC refuses above 1.0 itself (MAX_DOSE_L_M3)
+DOSE_LIMITS_L_M3 = (0.001, 1.0)
 
 
 class CommandError(ValueError):
@@ -66,7 +69,7 @@ class Vocabulary:
         names = list(exchange.entries)
         settings = {}
         for n in names:
-            if n.startswith("cfg_") and exchange[n].writer == "gateway":
+            if n.startswith("cfg_") and n != DOSE_VAR and exchange[n].writer == "gateway":
                 key = n[len("cfg_"):]
                 if not any(key.endswith(unit) for unit in SETTING_LIMITS):
                     raise ValueError(f"{n}: no limits known for a setting with this unit (known: "
@@ -110,6 +113,7 @@ def status_names(vocab: Vocabulary, exchange: ExchangeMap | None = None) -> list
     build = [BUILD_VAR] if exchange is not None and exchange.build_id is not None else []
     return [*build, "st_heartbeat", "st_status", "st_alarms", "st_mode", "st_pressure_bar", "st_flow_lph",
             "cmd_mode", "cmd_source", "cmd_compensate", "cmd_speed_mps",
+            DOSE_VAR, "st_trim", "st_target_flow_lph", "st_max_speed_mps",
             "do_main_valve", "do_lamp_left", "do_lamp_right", "do_alarm",
             *vocab.settings.values(), *vocab.totals.values(), *(n for s in SIDES for n in vocab.sections[s])]
 
@@ -148,6 +152,11 @@ def decode_status(values: dict, exchange: ExchangeMap, vocab: Vocabulary) -> dic
         "pressure_bar": scaled("st_pressure_bar", 1.0, 3),
         "flow_lpm": scaled("st_flow_lph", 1.0 / 60.0, 3),
         "speed_kmh": scaled("cmd_speed_mps", 3.6, 2),
+        "dose_l_m3": scaled(DOSE_VAR, 1.0, 4),
+        "trim": scaled("st_trim", 1.0, 3),
+        "target_flow_lpm": scaled("st_target_flow_lph", 1.0 / 60.0, 3),
+        # the highest speed at which the dose holds; 0 (not dosing) is shown as none
+        "max_speed_kmh": (None if not values["st_max_speed_mps"] else scaled("st_max_speed_mps", 3.6, 1)),
         "alarms": exchange.alarm_names(values["st_alarms"]) + ([NOT_FINITE_ALARM] if bad else []),
         "not_finite": bad,
         "status": status,
@@ -176,6 +185,8 @@ def parse_command(body, vocab: Vocabulary) -> dict[str, object]:
         if not isinstance(body["compensate"], bool):
             raise CommandError("compensate", f"compensate: {body['compensate']!r} is not true or false")
         out["cmd_compensate"] = 1 if body["compensate"] else 0
+    if "dose" in body:
+        out[DOSE_VAR] = parse_dose(body["dose"])
     if "settings" in body:
         settings = body["settings"]
         if not isinstance(settings, dict) or not settings:
@@ -191,3 +202,15 @@ def parse_command(body, vocab: Vocabulary) -> dict[str, object]:
                 raise CommandError(where, f"{where}: {value} is outside {lo}..{hi} {key.rsplit('_', 1)[1]}")
             out[vocab.settings[key]] = float(value)
     return out
+
+
+def parse_dose(value) -> float:
+    """The dose in litres per m3 of canopy, refused with the reason when it is not one."""
+    lo, hi = DOSE_LIMITS_L_M3
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CommandError("dose", f"dose: {value!r} is not a number of litres per m3 of canopy")
+    if value <= 0:
+        raise CommandError("dose", f"dose: {value} l/m3 would spray nothing: give more than 0 (seed 000: 0.033)")
+    if not lo <= value <= hi:
+        raise CommandError("dose", f"dose: {value} l/m3 is outside {lo}..{hi} l/m3 (seed 000: 0.033)")
+    return float(value)

@@ -26,7 +26,8 @@ def test_command_codes_come_from_the_exchange_map():
     assert vocab.sections == {side: [f"do_sec_{side}_{k}" for k in range(1, 6)] for side in ("left", "right")}
     assert vocab.totals[("conventional", "left")] == "tot_conv_left_l"
     assert vocab.totals[("sensor", "right")] == "tot_sensor_right_l"
-    assert set(vocab.settings) == {"sensor_ahead_m", "lidar_ahead_m", "valve_open_s", "valve_close_s"}
+    assert set(vocab.settings) == {"sensor_ahead_m", "lidar_ahead_m", "valve_open_s", "valve_close_s",
+                                   "nozzle_flow_lps", "nozzle_ref_bar"}        # the dose is a command of its own
 
 
 def test_status_shows_what_the_plc_does_in_edge_units(field, admin):
@@ -77,6 +78,13 @@ def test_command_reaches_the_plc_and_status_follows(field, admin):
     ({"settings": {"pump_bar": 1.0}}, "settings.pump_bar"),
     ({"settings": []}, "settings"),
     ({"mode": "sensor", "compensate": "yes"}, "compensate"),   # one bad field: nothing is written
+    ({"dose": -0.033}, "dose"),
+    ({"dose": 0}, "dose"),
+    ({"dose": 5.0}, "dose"),
+    ({"dose": "0.033"}, "dose"),
+    ({"dose": True}, "dose"),
+    ({"mode": "sensor", "dose": 1e9}, "dose"),
+    ({"settings": {"nozzle_ref_bar": 0.0}}, "settings.nozzle_ref_bar"),
     ({}, "body"),
     ([], "body"),
     (b"{mode: sensor", "body"),
@@ -88,6 +96,18 @@ def test_bad_command_is_refused_naming_the_field_and_writes_nothing(field, admin
     assert field_name.split(".")[-1] in answer["error"]
     assert field.get("cmd_mode") == 0 and field.get("cmd_compensate") == 0
     assert field.get("cfg_valve_open_s") == 0.0 and field.get("cfg_sensor_ahead_m") == 0.0
+
+
+def test_the_dose_reaches_the_plc_and_the_status_shows_it(field, admin):
+    code, body = post(admin, {"dose": 0.033})
+    assert code == 200, body
+    assert body["written"] == {"cfg_dose_l_m3": 0.033}
+    s = wait_until(lambda: (x := status(admin))["dose_l_m3"] and x, what="the dose in the status")
+    assert s["dose_l_m3"] == pytest.approx(0.033)
+    assert s["trim"] == pytest.approx(1.0, abs=0.5) and s["max_speed_kmh"] is None    # not dosing: none
+    code, answer = post(admin, {"dose": -1})
+    assert code == 400 and "would spray nothing" in answer["error"]
+    assert field.get("cfg_dose_l_m3") == pytest.approx(0.033)                        # the good one stays
 
 
 def test_log_serves_the_flow_records_after_a_sequence_number(field, admin):
