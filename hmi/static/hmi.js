@@ -15,7 +15,7 @@ const ALARM_TEXT = {
   ALM_PRESSURE_SENSOR: "Pressure transmitter fault",
   ALM_FLOW_SENSOR: "Flowmeter fault",
   ALM_GATEWAY_STALE: "LiDAR data stale: following the optical sensors",
-  ALM_SETPOINT_CLAMPED: "LiDAR rate out of range (limited)",
+  ALM_SETPOINT_CLAMPED: "LiDAR canopy cross-section out of range (limited)",
   ALM_QUEUE_OVERFLOW: "Look-ahead queue overflow",
   ALM_OPTICAL_LEFT: "Optical sensor LEFT fault",
   ALM_OPTICAL_RIGHT: "Optical sensor RIGHT fault",
@@ -24,6 +24,8 @@ const ALARM_TEXT = {
   ALM_BAD_COMMAND: "PLC refused a command",
   ALM_LEAD_LIMITED: "Delay compensation limited",
   ALM_SPEED_INVALID: "Speed reading invalid",
+  ALM_DOSE_SHORT: "Dose cannot be held at this speed and pressure: slow down",
+  ALM_TRIM_LIMIT: "Flowmeter trim at its limit: check the nozzles, the filter and the flowmeter",
   GW_NOT_FINITE: "PLC holds a value that is not a number",
   GW_BUILD_MISMATCH: "PLC runs another program version: nothing is written (deploy this build)",
 };
@@ -108,6 +110,11 @@ function render(s) {
   $("#pressure").textContent = live ? fmt(s.pressure_bar, 1) : "—";
   $("#flow").textContent = live ? fmt(s.flow_lpm, 1) : "—";
   $("#speed").textContent = live ? fmt(s.speed_kmh, 1) : "—";
+  $("#max-speed").textContent = live && s.max_speed_kmh !== null ? fmt(s.max_speed_kmh, 1) : "—";
+  $("#trim").textContent = live ? fmt(s.trim, 2) : "—";
+  const dose = $("#dose");
+  // the PLC's dose is shown unless the operator is typing one
+  if (document.activeElement !== dose && !dose.dataset.edited) dose.value = live && s.dose_l_m3 ? String(s.dose_l_m3) : "";
   renderAlarms(live ? s.alarms : null);
   const pill = $("#alarm-pill"), count = live ? s.alarms.length : 0;
   pill.hidden = count === 0;
@@ -125,8 +132,14 @@ function activity(s) {
   return words.join(" · ");
 }
 
+function alarmText(a) {
+  const vmax = lastStatus && lastStatus.max_speed_kmh;
+  if (a === "ALM_DOSE_SHORT" && vmax) return `Dose cannot be held: at most ${fmt(vmax, 1)} km/h at this pressure`;
+  return ALARM_TEXT[a] || a;
+}
+
 function renderAlarms(alarms) {
-  const items = alarms === null ? [["LINK", "No data from the PLC"]] : alarms.map((a) => [a, ALARM_TEXT[a] || a]);
+  const items = alarms === null ? [["LINK", "No data from the PLC"]] : alarms.map((a) => [a, alarmText(a)]);
   const key = JSON.stringify(items);
   if (key === shownAlarms) return;      // rebuilt only when it changes: no flicker, nothing to re-read
   shownAlarms = key;
@@ -299,6 +312,16 @@ async function start() {
 for (const b of document.querySelectorAll(".mode")) b.addEventListener("click", () => send({mode: b.dataset.mode}));
 for (const b of document.querySelectorAll(".source")) b.addEventListener("click", () => send({source: b.dataset.source}));
 $("#compensate").addEventListener("click", () => send({compensate: !(lastStatus && lastStatus.compensate)}));
+$("#dose-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  // a number goes as one; anything else as typed, so the gateway's refusal names it
+  const text = $("#dose").value.trim().replace(",", ".");
+  const n = Number(text);
+  send({dose: text !== "" && Number.isFinite(n) ? n : text});
+  delete $("#dose").dataset.edited;
+  $("#dose").blur();
+});
+$("#dose").addEventListener("input", () => { $("#dose").dataset.edited = "1"; });
 $("#login-form").addEventListener("submit", submitLogin);
 $("#logout").addEventListener("click", logout);
 buildBooms(5);

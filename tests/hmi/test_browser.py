@@ -153,6 +153,29 @@ def test_a_refused_command_is_shown(page, service):
                what="the refusal on the page")
 
 
+def _replace(driver, css: str, text: str) -> None:
+    """Select what the field holds and type over it, in one focus (as a finger on the field does)."""
+    from selenium.webdriver.common.keys import Keys
+    el = driver.find_element("css selector", css)
+    el.click()
+    el.send_keys(Keys.CONTROL, "a")
+    el.send_keys(text)
+
+
+def test_the_operator_sets_the_dose_and_a_bad_one_is_refused_with_the_reason(page, sim):
+    _replace(page, "#dose", "0,04")                   # a decimal comma, as a keypad may give
+    page.find_element("css selector", "#dose-set").click()
+    wait_until(lambda: abs(sim.get("cfg_dose_l_m3") - 0.04) < 1e-6, what="the dose in the PLC")
+    wait_until(lambda: page.find_element("css selector", "#dose").get_attribute("value") == "0.04",
+               what="the dose shown from the status")
+    for typed, reason in (("-0.03", "would spray nothing"), ("7", "outside"), ("lots", "not a number")):
+        _replace(page, "#dose", typed)
+        page.find_element("css selector", "#dose-set").click()
+        wait_until(lambda: reason in _text(page, "#message"), what=f"the refusal of {typed!r}")
+        assert abs(sim.get("cfg_dose_l_m3") - 0.04) < 1e-6   # the good dose stays
+    assert _text(page, "#max-speed") == "—"                # not dosing: no speed limit to show
+
+
 def test_link_down_is_shown(browser, tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
