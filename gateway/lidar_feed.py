@@ -12,7 +12,9 @@ from gateway.canopy.params import CanopyParams
 from gateway.canopy.projection import ScanProjector, beam_trig
 from typing import Protocol
 
-from gateway.setpoints import Boom, SectionSetpoints, section_setpoints
+from gateway.setpoints import Boom, SectionSetpoints, section_setpoints, trunk_centres
+
+CENTRE_SMOOTHING = 0.05      # weight of a scan's trunk in the running row centre (about 20 scans with trunks)
 
 
 class Writer(Protocol):
@@ -32,6 +34,10 @@ class LidarFeed:
         self.projector = ScanProjector(*beam_trig(beams, angle_min, angle_increment, params), params)
         self.heartbeat = 0
         self.pushed = 0
+        # each side's tree centre line, followed from the trunks as they pass (the canopy's depth is
+        # measured to it); until a trunk is seen, the configured one
+        self.centres = dict.fromkeys(("left", "right"), params.row_center_m)
+        self._trunk_seen = set()
         self.configured = False
 
     def reconfigure(self) -> None:
@@ -41,7 +47,12 @@ class LidarFeed:
     def push(self, ranges: np.ndarray, speed_mps: float) -> SectionSetpoints:
         """One scan: compute its setpoints and write them, the speed and a new heartbeat."""
         rows, right, lateral = self.projector.cells(ranges)
-        sp = section_setpoints(rows, right, lateral, self.params, self.boom)
+        for side, c in trunk_centres(rows, right, lateral, self.params).items():
+            if math.isfinite(c):
+                w = CENTRE_SMOOTHING if side in self._trunk_seen else 1.0    # the first trunk is taken as seen
+                self.centres[side] += w * (c - self.centres[side])
+                self._trunk_seen.add(side)
+        sp = section_setpoints(rows, right, lateral, self.params, self.boom, dict(self.centres))
         self.heartbeat = (self.heartbeat + 1) & 0xFFFF
         values = sp.as_plc_values()
         values["cmd_speed_mps"] = speed_mps if math.isfinite(speed_mps) and speed_mps >= 0 else 0.0

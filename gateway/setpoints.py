@@ -3,11 +3,12 @@
 The boom sprays bands of height: section k (1 = lowest) covers
 base_m + (k-1) * pitch_m .. base_m + k * pitch_m, as FB_Sprayer's height
 mask assumes. A section is asked to spray where the scan shows canopy in its
-band on its side, and is given the canopy's cross-section in that band: its
-depth (how far the canopy reaches out from the row centre towards the
-sprayer) times the height of the band the canopy fills (its plane rows with
-returns), in m2 (seed 000's volume method without
-the integration along the row). The PLC makes it flow = dose x cross-section
+band on its side, and is given the canopy's cross-section in that band, in
+m2: for each plane row of the band with returns, the canopy's depth there
+(how far its nearest return reaches out from the row centre towards the
+sprayer) times the row's height, summed (seed 000's volume method without
+the integration along the row, and without doubling for the far face, which
+the sprayer reaches from the next alley). The PLC makes it flow = dose x cross-section
 x ground speed, so the litres follow the canopy volume (seed 000, eq. 9) at
 any speed; the gateway sends geometry, never a duty.
 """
@@ -58,26 +59,44 @@ def band_of_rows(rows: np.ndarray, params: CanopyParams, boom: Boom) -> np.ndarr
     return band
 
 
+def trunk_centres(rows: np.ndarray, right: np.ndarray, lateral_m: np.ndarray,
+                  params: CanopyParams) -> dict[str, float]:
+    """Each side's tree centre line in this scan, from the trunk as the survey finds it
+    (the farthest returns of the low trunk band, plus a trunk radius); nan where none."""
+    z = (rows.astype(np.float32) + 0.5) * np.float32(params.resolution_m)
+    low = (z >= params.trunk_band_m[0]) & (z < params.trunk_band_m[1])
+    out = {}
+    for side, on_side in (("right", right), ("left", ~right)):
+        vals = lateral_m[low & on_side]
+        if vals.size < 3:
+            out[side] = float("nan")
+            continue
+        face = vals[vals > vals.max() - 0.10]    # the farthest returns: lower branches are nearer
+        out[side] = float(np.median(face)) + params.trunk_radius_m
+    return out
+
+
 def section_setpoints(rows: np.ndarray, right: np.ndarray, lateral_m: np.ndarray,
-                      params: CanopyParams, boom: Boom = Boom(), row_center_m: float | None = None
-                      ) -> SectionSetpoints:
-    """Setpoints from one scan's near-row points (plane row, side, lateral distance)."""
-    center = params.row_center_m if row_center_m is None else row_center_m
+                      params: CanopyParams, boom: Boom = Boom(),
+                      row_center_m: float | dict[str, float] | None = None) -> SectionSetpoints:
+    """Setpoints from one scan's near-row points (plane row, side, lateral distance);
+    row_center_m: the tree centre line, one for both sides or per side (default: params')."""
+    centres = row_center_m if isinstance(row_center_m, dict) else \
+        dict.fromkeys(("left", "right"), params.row_center_m if row_center_m is None else row_center_m)
     band = band_of_rows(rows, params, boom)
     out = {}
     for side, on_side in (("right", right), ("left", ~right)):
+        center = centres[side]
         sel = (band >= 0) & on_side
         b, lat = band[sel], lateral_m[sel]
         counts = np.bincount(b, minlength=boom.sections)
-        nearest = np.full(boom.sections, np.inf)
-        np.minimum.at(nearest, b, lat)
-        depth = np.clip(center - nearest, 0.0, None)
-        # the band's height the canopy fills: its distinct plane rows with returns
-        filled = np.zeros(boom.sections)
+        # the depth of each plane row with returns, summed over the band's rows
+        area = np.zeros(boom.sections)
         if b.size:
-            bands_rows = np.unique(np.stack([b, rows[sel]]), axis=1)
-            filled = np.bincount(bands_rows[0], minlength=boom.sections) * params.resolution_m
-        area = depth * np.minimum(filled, boom.pitch_m)
+            cells, inv = np.unique(np.stack([b, rows[sel]]), axis=1, return_inverse=True)
+            row_near = np.full(cells.shape[1], np.inf)
+            np.minimum.at(row_near, inv.ravel(), lat)
+            np.add.at(area, cells[0], np.clip(center - row_near, 0.0, None) * params.resolution_m)
         present = counts >= boom.min_points
         mask = int(sum(1 << k for k in range(boom.sections) if present[k]))
         out[side] = (mask, tuple(float(round(area[k], 4)) if present[k] else 0.0 for k in range(boom.sections)))

@@ -7,8 +7,9 @@ seed 000 does, then sprayed in closed loop as seed 001 does.
 3. The same run is sprayed three times by the sprayer program in the soft
    PLC, with the plant model (valves, pipes, flowmeter) around it:
    CONVENTIONAL; SENSOR following the optical sensors; SENSOR following the
-   gateway's LiDAR setpoints, written scan by scan over Modbus TCP while
-   the gateway reads the PLC's flow log into its SQLite logbook.
+   gateway's LiDAR section geometry, written scan by scan over Modbus TCP
+   while the gateway reads the PLC's flow log into its SQLite logbook, dosed
+   at the survey report's k (litres per m3 of canopy, eq. 9).
    The litres come from the PLC's own flowmeter totalizer.
 """
 from __future__ import annotations
@@ -27,6 +28,7 @@ from gateway.plc.flowlog import FlowLogReader
 from gateway.plc.link import ModbusLink
 from gateway.survey import SurveyConfig, run_survey
 from gateway.survey.summary import summary_lines
+from sim_plc.lab.dose import configure_dosing
 from sim_plc.lab.rig import LabRig, load_plc
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.plant.course import Course, Target
@@ -35,6 +37,9 @@ from sim_plc.plant.params import PlantParams
 TRUNK_TOP_M = 0.6            # the optical sensors look over the trunks at the canopy
 CANOPY_HALF_WIDTH_M = 0.7    # the simulated canopies reach 0.55-0.8 m out from the trunk
 LOG_STEP_S = 0.05            # how often the gateway exchanges with the PLC's flow-log window
+# the pump's regulator for the demo: ten open nozzles (conventional) stay inside the 0-1000 l/h
+# flowmeter, and the deepest canopy band still gets its dose at 6 km/h
+DEMO_PUMP_BAR = 2.0
 
 
 @dataclass(frozen=True)
@@ -64,14 +69,19 @@ def course_from_truth(truth: dict, run_length_m: float) -> Course:
 
 
 def field_pass(label: str, mode: str, source: str | None, run_dir: Path, course: Course,
-               params: PlantParams, seed: int, logbook_path: Path | None = None) -> PassResult:
+               params: PlantParams, seed: int, logbook_path: Path | None = None,
+               dose_l_m3: float | None = None) -> PassResult:
     plc = load_plc()
     rig = LabRig(plc, params, rng=random.Random(seed))
     lidar = source == "auto"
-    # compensation: the delays a technician enters; the LiDAR path has no optical sensor latency
-    open_s = params.nominal_start_delay_s() - (params.detect_latency_s if lidar else 0.0)
-    close_s = params.nominal_stop_delay_s() - (params.detect_latency_s if lidar else 0.0)
-    rig.configure(mode=mode, compensate=True, open_s=open_s, close_s=close_s)
+    if lidar:
+        # dosed: the PWM nozzle solenoids start and stop the spray, their delays are the leads
+        rig.set_dose(dose_l_m3)
+        configure_dosing(rig)
+    else:
+        # compensation: the delays a technician enters, the optical sensor's latency included
+        rig.configure(mode=mode, compensate=True, open_s=params.nominal_start_delay_s(),
+                      close_s=params.nominal_stop_delay_s())
     rig.select_source(source or "optical")
     rng = random.Random(seed)
     with ModbusPlcServer(plc, port=0) as server:
@@ -154,7 +164,8 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
     truth = json.loads((run_dir / "truth.json").read_text())
     meta = json.loads((run_dir / "run.json").read_text())
     speed = float(truth["config"]["drive"]["speed_kmh"]) / 3.6
-    params = PlantParams(speed_mps=speed)
+    params = PlantParams(speed_mps=speed, regulator_pressure_bar=DEMO_PUMP_BAR)
+    dose = float(report["inputs"]["k_l_per_m3"])
     course = course_from_truth(truth, float(meta["track_length_m"]) + 1.0)
     progress("3/3 spraying the run in closed loop (soft PLC + plant + gateway over Modbus) ...")
     passes = []
@@ -162,7 +173,7 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
                                 ("sensor, optical", "sensor", "optical"),
                                 ("sensor, LiDAR", "sensor", "auto")):
         res = field_pass(label, mode, source, run_dir, course, params, seed=7,
-                         logbook_path=out / "logbook.sqlite" if source == "auto" else None)
+                         logbook_path=out / "logbook.sqlite" if source == "auto" else None, dose_l_m3=dose)
         progress(f"    {label:16s} {res.litres:6.2f} l  (flow log: {res.log_records} records, {res.log_gaps} gaps)")
         passes.append(res)
     plot_passes(passes, course, out / "spray_passes.png", params.sections)
@@ -175,18 +186,32 @@ def run(out: Path, *, run_dir: Path | None = None, progress=print) -> dict:
 
 def summarize(passes: list[PassResult], report: dict, length_m: float, row_spacing_m: float) -> dict:
     area_ha = length_m * row_spacing_m / 10_000.0        # both half-rows sprayed from one alley
+    sides = report.get("sides", {})
+    # one alley faces half of each tree of both rows (the far halves are sprayed from the next
+    # alleys): half the survey's tree volume (seed 000 doubles the seen depth), as eq. 10 halves
+    canopy_m3 = sum(s["tree_volume_m3"] for s in sides.values()) / 2.0
+    eq9_l = sum(s["tree_volume_l"] for s in sides.values()) / 2.0
     conv = passes[0].litres
     rows = []
     for p in passes:
         rows.append({"pass": p.label, "litres": round(p.litres, 2), "l_per_ha": round(p.litres / area_ha, 1),
+                     "l_per_m3": round(p.litres / canopy_m3, 4) if canopy_m3 > 0 else None,
                      "saving_pct": round(100.0 * (1.0 - p.litres / conv), 1) if conv > 0 else None,
                      "litres_nozzles": round(p.litres_nozzles, 2)})
-    return {"passes": rows, "area_ha": round(area_ha, 4), "survey": report.get("sides", report)}
+    return {"passes": rows, "area_ha": round(area_ha, 4), "canopy_m3": round(canopy_m3, 2),
+            "dose_l_m3": report.get("inputs", {}).get("k_l_per_m3"), "eq9_litres": round(eq9_l, 2),
+            "survey": sides}
 
 
 def summary_markdown(summary: dict) -> str:
-    lines = ["| pass | litres (PLC flowmeter) | l/ha | saving vs conventional |", "| --- | --- | --- | --- |"]
+    lines = ["| pass | litres (PLC flowmeter) | l/ha | litres per m3 of canopy | saving vs conventional |",
+             "| --- | --- | --- | --- | --- |"]
     for r in summary["passes"]:
         saving = "" if r["saving_pct"] is None else f"{r['saving_pct']:.1f} %"
-        lines.append(f"| {r['pass']} | {r['litres']:.2f} | {r['l_per_ha']:.0f} | {saving} |")
+        per_m3 = "" if r["l_per_m3"] is None else f"{r['l_per_m3']:.4f}"
+        lines.append(f"| {r['pass']} | {r['litres']:.2f} | {r['l_per_ha']:.0f} | {per_m3} | {saving} |")
+    lines.append("")
+    lines.append(f"Canopy facing this alley {summary['canopy_m3']:.1f} m3 (half the survey's tree volume of both "
+                 f"rows); the LiDAR pass is dosed at {summary['dose_l_m3']:g} l/m3, for which equation 9 gives "
+                 f"{summary['eq9_litres']:.2f} l for those faces.")
     return "\n".join(lines) + "\n"

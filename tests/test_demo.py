@@ -37,3 +37,15 @@ def test_sensor_passes_spray_less_than_conventional_and_lidar_least(demo):
     # the PLC's flowmeter totalizer agrees with what the nozzles gave
     for p in summary["passes"]:
         assert p["litres"] == pytest.approx(p["litres_nozzles"], rel=0.05)
+
+
+def test_the_lidar_pass_sprays_the_dose_equation_9_predicts(demo):
+    _, summary = demo
+    lidar = next(p for p in summary["passes"] if p["pass"] == "sensor, LiDAR")
+    assert summary["dose_l_m3"] == pytest.approx(0.033)           # the survey report's k
+    # this 10-tree run: the trim still converging on the first trees and the live geometry's +5 %
+    # against the survey's volume give +12 %; the 92 m demo holds 5 % (README, Dose control)
+    assert lidar["litres"] == pytest.approx(summary["eq9_litres"], rel=0.15)
+    assert lidar["l_per_m3"] == pytest.approx(summary["dose_l_m3"], rel=0.15)
+    conv = next(p for p in summary["passes"] if p["pass"] == "conventional")
+    assert conv["l_per_m3"] > 2 * summary["dose_l_m3"]            # the fixed rate knows no dose

@@ -38,12 +38,11 @@ def test_cross_section_is_canopy_depth_times_the_height_it_fills():
         sp = section_setpoints(rows, right, lat, P, boom, row_center_m=2.3)
         one_row = max(2.3 - lateral, 0.0) * P.resolution_m    # the band's edge rows, as the plane cuts them
         assert sp.mask_left == 0b1 and sp.areas_left[0] == pytest.approx(want, abs=one_row + 1e-4)
-    # the nearest return of the band sets the depth, not the mean
-    near = np.full(band.size, 2.0)
-    near[100] = 1.5
+    # each plane row's nearest return sets that row's depth: a canopy deeper in its upper half
+    near = np.where(band < 0.8, 2.0, 1.5)
     rows, right, lat = points(False, band, near)
-    assert section_setpoints(rows, right, lat, P, boom, row_center_m=2.3).areas_left[0] == \
-        pytest.approx(0.8 * 0.6, abs=0.8 * P.resolution_m + 1e-4)
+    area = section_setpoints(rows, right, lat, P, boom, row_center_m=2.3).areas_left[0]
+    assert area == pytest.approx(0.3 * 0.3 + 0.8 * 0.3, abs=0.8 * P.resolution_m + 1e-4)
 
 
 def test_a_few_stray_returns_are_not_canopy():
@@ -64,3 +63,15 @@ def test_bad_boom_is_refused():
         Boom(sections=0)
     with pytest.raises(ValueError, match="Boom.pitch_m must be > 0, got 0"):
         Boom(pitch_m=0.0)
+
+
+def test_the_row_centre_is_found_from_the_trunk_and_measured_to_per_side():
+    from gateway.setpoints import trunk_centres
+    # a trunk face 2.11 m away on the right (centre 2.17 m), low branches nearer; nothing on the left
+    rows, right, lat = points(True, np.r_[np.linspace(0.2, 0.45, 8), [0.3, 0.35]], np.r_[np.full(8, 2.11), 1.6, 1.7])
+    c = trunk_centres(rows, right, lat, P)
+    assert c["right"] == pytest.approx(2.11 + P.trunk_radius_m, abs=1e-6) and np.isnan(c["left"])
+    band = np.linspace(0.52, 1.08, 200)
+    rows, right, lat = points(True, band, np.full(band.size, 1.8))
+    per_side = section_setpoints(rows, right, lat, P, Boom(), {"left": 2.3, "right": 2.17}).areas_right[0]
+    assert per_side == pytest.approx(0.37 * 0.6, abs=0.37 * P.resolution_m + 1e-4)
