@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_plc.lab.consumption import SEED_TABLE9, ConsumptionRun, ConsumptionSummary
+from sim_plc.lab.consumption import DOSE_L_M3, SEED_TABLE9, ConsumptionRun, ConsumptionSummary
 from sim_plc.lab.protocol import SEED_TABLE4, EventRow, LagSeries
 from sim_plc.lab.stats import Anova, one_way_anova
 
@@ -85,6 +85,16 @@ def consumption_table(summary: list[ConsumptionSummary], replications: int) -> s
         lines.append(f"| {_km(c.speed_kmh)} | {c.conventional_l:.3f} ± {_f(c.conventional_se_l)} | "
                      f"{c.sensor_l:.3f} ± {_f(c.sensor_se_l)} | {c.reduction_pct:.1f} | "
                      f"{_f(seed[2], 2) if seed else '-'} |")
+    lines += ["", f"**Litres per m3 of canopy: the fixed-flow modes fall with speed, the dosed one "
+                  f"(SENSOR at {DOSE_L_M3:g} l/m3) holds**", "",
+              "| speed (km/h) | conventional | sensor | dosed | dosed (l) | seed 001 Table 9 conventional (ml) |",
+              "| ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for c in summary:
+        seed = SEED_TABLE9.get(c.speed_kmh)
+        m = c.l_per_m3
+        lines.append(f"| {_km(c.speed_kmh)} | {_f(m.get('conventional', math.nan), 4)} | "
+                     f"{_f(m.get('sensor', math.nan), 4)} | {_f(m.get('dose', math.nan), 4)} | "
+                     f"{c.dose_l:.3f} ± {_f(c.dose_se_l)} | {_f(seed[0], 0) if seed else '-'} |")
     return "\n".join(lines + [""])
 
 

@@ -26,7 +26,7 @@ class LabResult:
 
 
 def passes_needed(protocol: LagProtocol, consumption_reps: int) -> int:
-    return 2 * len(protocol.speeds_kmh) * protocol.replications + 2 * len(protocol.speeds_kmh) * consumption_reps
+    return 2 * len(protocol.speeds_kmh) * protocol.replications + 3 * len(protocol.speeds_kmh) * consumption_reps
 
 
 def run_lab(out_dir: Path, protocol: LagProtocol = LagProtocol(), *, params: PlantParams = PlantParams(),

@@ -12,7 +12,7 @@ def test_quick_lagtest_writes_tables_csv_and_plots(tmp_path, capsys):
     printed = capsys.readouterr()
     tables = (out / "tables.md").read_text()
     for title in ("Table 2 (compensation off)", "Table 3 (compensation on)", "Spatial lag and delay",
-                  "seed 001 Table 4", "Consumption down an orchard row", "missed"):
+                  "seed 001 Table 4", "Consumption down an orchard row", "missed", "Litres per m3 of canopy"):
         assert title in tables
     assert tables in printed.out
     assert "lagtest" in printed.err            # the progress bar goes to stderr
@@ -21,7 +21,7 @@ def test_quick_lagtest_writes_tables_csv_and_plots(tmp_path, capsys):
     assert {r["compensate"] for r in rows} == {"False", "True"}
     assert all(r["sprayed"] in ("True", "False") for r in rows)
     cons = list(csv.DictReader((out / "consumption.csv").open()))
-    assert len(cons) == 3 * 2 and {r["mode"] for r in cons} == {"conventional", "sensor"}
+    assert len(cons) == 3 * 3 and {r["mode"] for r in cons} == {"conventional", "sensor", "dose"}
     for png in ("lag_per_speed.png", "timeline_compensation_off.png", "timeline_compensation_on.png"):
         data = (out / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10000

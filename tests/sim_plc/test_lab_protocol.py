@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim_plc.lab.consumption import run_consumption, summarise_consumption
+from sim_plc.lab.consumption import DOSE_L_M3, run_consumption, summarise_consumption
 from sim_plc.lab.protocol import LagProtocol, calibration, run_lag_series
 from sim_plc.lab.rig import LabRig, load_plc
 from sim_plc.plant import Course, ParamError, PlantParams, Target
@@ -96,6 +96,19 @@ def test_consumption_trial_sensor_mode_saves_about_half():
     assert sens.litres_plc == pytest.approx(sens.litres_plant, rel=0.02)
     summary = summarise_consumption(runs)[0]
     assert 35 < summary.reduction_pct < 65
+
+
+def test_consumption_trial_dosed_holds_litres_per_m3_at_any_speed_where_fixed_flow_falls():
+    rig = LabRig(load_plc(), PlantParams())
+    runs = run_consumption(rig, (3.0, 6.0), 1, settle_s=1.0)
+    by = {(r.speed_kmh, r.mode): r for r in runs}
+    slow, fast = by[(3.0, "dose")], by[(6.0, "dose")]
+    assert slow.l_per_m3 == pytest.approx(DOSE_L_M3, rel=0.05) and fast.l_per_m3 == pytest.approx(DOSE_L_M3, rel=0.05)
+    assert slow.litres_plc == pytest.approx(slow.litres_plant, rel=0.03)        # the totalizer saw it
+    # the fixed flow halves its dose when the speed doubles (seed 001 Table 9: 857 -> 501 ml)
+    conv = by[(6.0, "conventional")].l_per_m3 / by[(3.0, "conventional")].l_per_m3
+    assert 0.4 < conv < 0.6
+    assert summarise_consumption(runs)[1].l_per_m3["dose"] == pytest.approx(fast.l_per_m3)
 
 
 def test_bad_lab_input_is_refused_by_name():
