@@ -168,18 +168,41 @@ def test_optical_presence_window_and_fault(tmp_path):
     assert not plc.get("p0.o.present")
 
 
-# ten scans a period: a duty between two tenths gets the next whole scan
-@pytest.mark.parametrize("duty, want", [(0.0, 0), (-1.0, 0), (0.3, 3), (0.55, 6), (1.0, 10), (2.0, 10)])
-def test_pwm_on_time_per_period(tmp_path, duty, want):
-    plc = harness(tmp_path, "c : FB_PwmClock; is_on : BOOL; duty : REAL;",
-                  "c(dt_s := 0.01, period_s := 0.1); is_on := FC_PwmOn(phase := c.phase, duty := duty, offset := 0.0);")
+# ten scans a period: what a scan cannot give is carried, so the mean on-time is the duty
+@pytest.mark.parametrize("duty, want", [(0.0, 0), (-1.0, 0), (float("nan"), 0), (0.3, 30), (0.35, 35),
+                                        (0.55, 55), (0.04, 4), (1.0, 100), (2.0, 100)])
+def test_pwm_bank_on_time_is_the_duty(tmp_path, duty, want):
+    plc = harness(tmp_path, "c : FB_PwmClock; b : FB_PwmBank; d : T_SectionRates; duty : REAL;",
+                  "c(dt_s := 0.01, period_s := 0.1); d[1] := duty; d[2] := duty;"
+                  "b(want := 2#00011, duty := d, n_sections := 5, phase := c.phase, dt_s := 0.01, period_s := 0.1);")
     plc.set("p0.duty", duty)
     plc.scan(10)
-    count = 0
+    count = [0, 0]
+    both = 0
     for _ in range(100):                  # ten periods of ten scans
         plc.scan(1)
-        count += bool(plc.get("p0.is_on"))
-    assert count == 10 * want
+        m = int(plc.get("p0.b.open_mask"))
+        count[0] += m & 1
+        count[1] += (m >> 1) & 1
+        both += m & 3 == 3
+    assert count == [want, want]
+    if 0 < want <= 20:
+        assert both == 0                  # staggered: the two pulses never overlap
+
+
+def test_pwm_bank_keeps_shut_what_is_not_asked_for_and_starts_mid_period_pro_rata(tmp_path):
+    plc = harness(tmp_path, "c : FB_PwmClock; b : FB_PwmBank; d : T_SectionRates; w : WORD;",
+                  "c(dt_s := 0.01, period_s := 0.1); d[1] := 0.5; d[3] := 1.0;"
+                  "b(want := w, duty := d, n_sections := 5, phase := c.phase, dt_s := 0.01, period_s := 0.1);")
+    plc.set("p0.w", 0b00100)
+    plc.scan(15)                          # mid-period
+    assert int(plc.get("p0.b.open_mask")) == 0b00100     # section 1 not asked for: shut; 3 at duty 1: open
+    plc.set("p0.w", 0b00101)
+    on = 0
+    for _ in range(5):                    # the rest of this period: half of it
+        plc.scan(1)
+        on += int(plc.get("p0.b.open_mask")) & 1
+    assert on in (2, 3)
 
 
 def test_flow_log_ring_window_statuses(tmp_path):

@@ -96,7 +96,10 @@ def test_out_of_range_cross_sections_are_clamped_and_flagged(rig, bad):
     # above the limit is clamped to the largest canopy (more than the nozzles give: steady open);
     # NaN and negative to none (the section valve follows the mask, its nozzles stay shut)
     sprayed = 0
-    for _ in range(100):                 # ten PWM periods
+    for _ in range(100):                 # ten PWM periods, the heartbeat going on
+        if _ % 10 == 0:
+            gw.beat += 1
+            rig.set("gw_heartbeat", gw.beat)
         rig.scan(1)
         sprayed += rig.valves("left")[0] and not rig.get("do_pwm_left_1")
     assert sprayed == (100 if bad > 100.0 else 0)
