@@ -24,7 +24,8 @@ def inputs(mode: int, source: int) -> list[tuple[str, object]]:
             ("ai_flow", ma_raw(500.0, 1000.0)), ("ai_height_left", volt_raw(2.3, 5.0)),
             ("ai_height_right", volt_raw(2.3, 5.0)), ("cmd_mode", mode), ("cmd_source", source),
             ("cmd_speed_mps", 1.67), ("cfg_sensor_ahead_m", 1.0), ("cfg_lidar_ahead_m", 1.0),
-            ("cmd_compensate", 1), ("cfg_valve_open_s", 0.3), ("cfg_valve_close_s", 0.5)]
+            ("cmd_compensate", 1), ("cfg_valve_open_s", 0.3), ("cfg_valve_close_s", 0.5),
+            ("cfg_dose_l_m3", 0.033), ("cfg_nozzle_flow_lps", 0.025), ("cfg_nozzle_ref_bar", 1.72)]
 
 
 NEAR, FAR = volt_raw(1.0, 3.0), volt_raw(3.0, 3.0)
