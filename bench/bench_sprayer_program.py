@@ -24,7 +24,8 @@ def inputs(mode: int, source: int) -> list[tuple[str, object]]:
             ("ai_flow", ma_raw(500.0, 1000.0)), ("ai_height_left", volt_raw(2.3, 5.0)),
             ("ai_height_right", volt_raw(2.3, 5.0)), ("cmd_mode", mode), ("cmd_source", source),
             ("cmd_speed_mps", 1.67), ("cfg_sensor_ahead_m", 1.0), ("cfg_lidar_ahead_m", 1.0),
-            ("cmd_compensate", 1), ("cfg_valve_open_s", 0.3), ("cfg_valve_close_s", 0.5)]
+            ("cmd_compensate", 1), ("cfg_valve_open_s", 0.3), ("cfg_valve_close_s", 0.5),
+            ("cfg_dose_l_m3", 0.033), ("cfg_nozzle_flow_lps", 0.025), ("cfg_nozzle_ref_bar", 1.72)]
 
 
 NEAR, FAR = volt_raw(1.0, 3.0), volt_raw(3.0, 3.0)
@@ -35,7 +36,7 @@ def moving(k: int) -> list[tuple[str, object]]:
     out = [("ai_optical_left", NEAR if (k // 70) % 2 else FAR)]
     if k % 3 == 0:
         out += [("gw_heartbeat", k & 0xFFFF), ("lidar_mask_right", 0x1F if (k // 90) % 2 else 0x06),
-                ("lidar_rate_right_2", 40.0 + (k % 60))]
+                ("lidar_area_right_2", 0.2 + 0.005 * (k % 60))]
     return out
 
 
@@ -45,7 +46,7 @@ def measure(mode: int, source: int, scans: int, repeats: int) -> tuple[float, fl
     for name, value in inputs(mode, source):
         plc.set(addr[name], value)
     setters = {n: plc.accessor(addr[n])[1] for n in ("ai_optical_left", "gw_heartbeat", "lidar_mask_right",
-                                                       "lidar_rate_right_2")}
+                                                       "lidar_area_right_2")}
     plan = [moving(k) for k in range(scans)]
     plc.advance(1.0)
     runs = []
