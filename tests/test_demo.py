@@ -73,8 +73,8 @@ def test_the_survey_s_tree_map_sprays_the_run_as_the_lidar_does(demo):
     by_pass = {p["pass"]: p for p in summary["passes"]}
     lidar, by_map, conv = by_pass["sensor, LiDAR"], by_pass["sensor, map"], by_pass["conventional"]
     assert by_map["litres_off_target"] < 0.5 * conv["litres_off_target"]
-    # today's rate law (duty = depth / 1 m) reads the LiDAR's depth at a band's outermost leaves, the
-    # map's as the band's mean depth that gives back the surveyed volume: the map sprays less, not nothing
+    # both are dosed from a cross-section per band: the LiDAR's from the live scan (a few % above the
+    # survey's volume), the map's from the survey's trees, so the map sprays a little less, not nothing
     assert 0.5 * lidar["litres"] < by_map["litres"] < lidar["litres"]
     assert 0.5 * lidar["l_per_m3_canopy"] < by_map["l_per_m3_canopy"] < lidar["l_per_m3_canopy"]
 
@@ -86,10 +86,17 @@ def test_cards_on_the_trees_show_the_coverage_of_every_pass(demo):
     for name in ("cards.png", "cards_conventional.png", "cards_sensor_optical.png", "cards_sensor_LiDAR.png"):
         assert (out / name).stat().st_size > 10_000, name
     conv = cards["passes"][0]
+    on_trees = {p["pass"]: p["litres_on_trees"] for p in summary["passes"]}
     for p in cards["passes"]:
         assert 0.0 < p["mean_coverage_pct"] < 100.0
-        # the sensor passes save liquid between the trees, not on them: the cards keep most of the coverage
-        assert p["mean_coverage_pct"] > 0.6 * conv["mean_coverage_pct"], p
+        if p["pass"] == "sensor, optical":
+            # ON/OFF saves liquid between the trees, not on them: the cards keep most of the coverage
+            assert p["mean_coverage_pct"] > 0.6 * conv["mean_coverage_pct"], p
+        elif p["pass"] != "conventional":
+            # the dosed passes put less on the trees too (the dose, not the fixed rate); stains merge,
+            # so coverage falls less than the liquid does
+            share = on_trees[p["pass"]] / on_trees["conventional"]
+            assert share < p["mean_coverage_pct"] / conv["mean_coverage_pct"] < 1.0, p
     assert "| pass | litres | saving |" in (out / "summary.md").read_text()
 
 
