@@ -58,7 +58,7 @@ LOCAL = Actor("local", "admin", "in-process")   # code running inside the gatewa
 class Vocabulary:
     """What the exchange map says the HMI can ask and see."""
     modes: dict[str, int]                     # 'off' -> 0 ...
-    sources: dict[str, int]                   # 'auto' -> 0, 'optical' -> 1
+    sources: dict[str, int]                   # 'auto' -> 0, 'optical' -> 1, 'map' -> 2
     settings: dict[str, str]                  # 'sensor_ahead_m' -> 'cfg_sensor_ahead_m'
     sections: dict[str, list[str]]            # side -> coil names, section 1 first
     totals: dict[tuple[str, str], str]        # (mode, side) -> 'tot_conv_left_l'
@@ -143,7 +143,9 @@ def decode_status(values: dict, exchange: ExchangeMap, vocab: Vocabulary) -> dic
         "mode": _name_of(vocab.modes, values["st_mode"]),
         "mode_commanded": _name_of(vocab.modes, values["cmd_mode"]),
         "source": _name_of(vocab.sources, values["cmd_source"]),
-        "source_active": "lidar" if "STS_SOURCE_LIDAR" in status else "optical",
+        # the gateway's geometry is followed (STS_SOURCE_LIDAR): from the LiDAR, or the tree map when asked
+        "source_active": ("optical" if "STS_SOURCE_LIDAR" not in status else
+                          "map" if _name_of(vocab.sources, values["cmd_source"]) == "map" else "lidar"),
         "compensate": values["cmd_compensate"] == 1,
         "valves": {**{side: [bool(values[n]) for n in vocab.sections[side]] for side in SIDES},
                    "main": bool(values["do_main_valve"])},

@@ -5,12 +5,9 @@ the speed and a heartbeat, as the LiDAR feed writes a scan's.
 A stale or absent pose writes nothing: the heartbeat stops, and the PLC falls back to
 its optical sensors within its heartbeat timeout, exactly as when the LiDAR is lost.
 
-What it writes is chosen from the exchange map, so that the same feed serves the
-program on main and the dose program: where the PLC declares per-section geometry
-registers (GEOMETRY_REGISTER, m2) they get the cross-sections; otherwise today's
-LiDAR setpoints (presence mask and rate %, the rate law of gateway/setpoints.py:
-depth / full_depth_m, at least min_rate_pct). The source code is SOURCE_MAP where
-the program declares it, else SOURCE_AUTO (today's LiDAR path, fed by this feed).
+It writes what the LiDAR feed writes: the presence mask and each section's canopy
+cross-section (GEOMETRY_REGISTER, m2), which the PLC doses; the source code it asks
+for is FB_Sprayer's SOURCE_MAP (followed by the PLC as the LiDAR's geometry).
 """
 from __future__ import annotations
 
@@ -40,23 +37,8 @@ class Pose:
     heading_deg: float       # grid bearing of travel
 
 
-def rates_encoder(boom: Boom) -> Encoder:
-    """Today's registers: presence mask per side and rate % per section."""
-    def encode(area: np.ndarray) -> dict[str, float]:
-        depth = area / boom.pitch_m
-        out: dict[str, float] = {}
-        for s, side in enumerate(SIDES):
-            present = depth[s] >= MIN_DEPTH_M
-            rate = np.clip(100.0 * depth[s] / boom.full_depth_m, boom.min_rate_pct, 100.0)
-            out[f"lidar_mask_{side}"] = int(sum(1 << k for k in range(boom.sections) if present[k]))
-            for k in range(boom.sections):
-                out[f"lidar_rate_{side}_{k + 1}"] = float(round(rate[k], 1)) if present[k] else 0.0
-        return out
-    return encode
-
-
 def geometry_encoder(boom: Boom) -> Encoder:
-    """The dose program's registers: the cross-section itself, and the mask beside it."""
+    """The cross-section of each section's band, and the mask beside it."""
     def encode(area: np.ndarray) -> dict[str, float]:
         out: dict[str, float] = {}
         for s, side in enumerate(SIDES):
@@ -70,11 +52,17 @@ def geometry_encoder(boom: Boom) -> Encoder:
 
 def encoder_for(xmap: ExchangeMap, boom: Boom) -> Encoder:
     names = [GEOMETRY_REGISTER.format(side=s, k=k) for s in SIDES for k in range(1, boom.sections + 1)]
-    return geometry_encoder(boom) if all(n in xmap.entries for n in names) else rates_encoder(boom)
+    missing = [n for n in names if n not in xmap.entries]
+    if missing:
+        raise KeyError(f"the PLC's exchange map has no {', '.join(missing[:3])}...: a program without "
+                       "per-section geometry registers cannot be fed from a map")
+    return geometry_encoder(boom)
 
 
 def map_source_code(xmap: ExchangeMap) -> int:
-    return xmap.source_codes.get("SOURCE_MAP", xmap.source_codes["SOURCE_AUTO"])
+    if "SOURCE_MAP" not in xmap.source_codes:
+        raise KeyError(f"the PLC's program declares no SOURCE_MAP (its sources: {', '.join(xmap.source_codes)})")
+    return xmap.source_codes["SOURCE_MAP"]
 
 
 class MapFeed:

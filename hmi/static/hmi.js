@@ -14,7 +14,7 @@ const ALARM_TEXT = {
   ALM_PRESSURE_LOW: "Pressure too low: spraying stopped",
   ALM_PRESSURE_SENSOR: "Pressure transmitter fault",
   ALM_FLOW_SENSOR: "Flowmeter fault",
-  ALM_GATEWAY_STALE: "LiDAR data stale: following the optical sensors",
+  ALM_GATEWAY_STALE: "Gateway section data (LiDAR or map) stale: following the optical sensors",
   ALM_SETPOINT_CLAMPED: "LiDAR canopy cross-section out of range (limited)",
   ALM_QUEUE_OVERFLOW: "Look-ahead queue overflow",
   ALM_OPTICAL_LEFT: "Optical sensor LEFT fault",
@@ -127,7 +127,8 @@ function activity(s) {
   const words = [];
   words.push(st.has("STS_SPRAYING") ? "SPRAYING" : "not spraying");
   if (!st.has("STS_MAIN_SWITCH")) words.push("main switch OFF");
-  if (s.mode === "sensor") words.push(s.source_active === "lidar" ? "following LiDAR" : "following optical sensors");
+  if (s.mode === "sensor") words.push({lidar: "following LiDAR", map: "following the tree map"}[s.source_active]
+                                      || "following optical sensors");
   if (st.has("STS_BELOW_MIN_SPEED") && s.mode === "sensor") words.push("too slow for sensor mode");
   return words.join(" · ");
 }

@@ -5,9 +5,10 @@
    Modes (the operator's choice; the hard-wired switch wins over the HMI):
    - CONVENTIONAL: every section sprays while the main switch is on and the
      pressure is good.
-   - SENSOR: sections follow the canopy. The source is the gateway's LiDAR
-     section data while its heartbeat is fresh (and cmd_source = AUTO), the
-     optical sensors otherwise; either goes through a distance look-ahead
+   - SENSOR: sections follow the canopy. The source is the gateway's
+     section data while its heartbeat is fresh (cmd_source = AUTO: from the
+     live LiDAR; MAP: from a survey's tree map at the GNSS pose, the same
+     registers), the optical sensors otherwise; either goes through a distance look-ahead
      queue so the spray starts and stops at the canopy edges. Below
      MIN_SPEED_MPS the sections stay shut: a stopped sprayer must not
      drench one tree. Following the LiDAR, the sections are dosed: the
@@ -38,7 +39,7 @@ FUNCTION_BLOCK FB_Sprayer
     raw_at_10v : REAL;
     raw_volt_fault_high : REAL;
     cmd_mode : INT;                (* HMI: 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
-    cmd_source : INT;              (* 0 AUTO (LiDAR when fresh), 1 OPTICAL only *)
+    cmd_source : INT;              (* 0 AUTO (LiDAR when fresh), 1 OPTICAL only, 2 MAP (tree map when fresh) *)
     cmd_compensate : INT;          (* 1 = open/close early by the valve delays *)
     gw_heartbeat : UINT;           (* gateway's heartbeat counter *)
     speed_mps : REAL;              (* ground speed, m/s *)
@@ -89,6 +90,7 @@ FUNCTION_BLOCK FB_Sprayer
     MODE_SENSOR : INT := 2;
     SOURCE_AUTO : INT := 0;
     SOURCE_OPTICAL : INT := 1;
+    SOURCE_MAP : INT := 2;         (* the gateway's geometry from a tree map: followed as the LiDAR's *)
     MIN_SPEED_MPS : REAL := 0.3;   (* about 1 km/h *)
     MAX_SPEED_MPS : REAL := 10.0;  (* faster is not a plausible reading *)
     PRESSURE_SPAN_BAR : REAL := 10.0;
@@ -228,11 +230,11 @@ FUNCTION_BLOCK FB_Sprayer
     active_mode := MODE_OFF;
     IF cmd_mode <> MODE_OFF THEN alarms := alarms OR ALM_BAD_COMMAND; END_IF;
   END_IF;
-  IF cmd_source <> SOURCE_AUTO AND cmd_source <> SOURCE_OPTICAL THEN
+  IF cmd_source <> SOURCE_AUTO AND cmd_source <> SOURCE_OPTICAL AND cmd_source <> SOURCE_MAP THEN
     alarms := alarms OR ALM_BAD_COMMAND;
   END_IF;
-  source_lidar := hb.fresh AND cmd_source = SOURCE_AUTO;
-  IF active_mode = MODE_SENSOR AND cmd_source = SOURCE_AUTO AND NOT hb.fresh THEN
+  source_lidar := hb.fresh AND (cmd_source = SOURCE_AUTO OR cmd_source = SOURCE_MAP);
+  IF active_mode = MODE_SENSOR AND (cmd_source = SOURCE_AUTO OR cmd_source = SOURCE_MAP) AND NOT hb.fresh THEN
     alarms := alarms OR ALM_GATEWAY_STALE;
   END_IF;
 

@@ -50,7 +50,7 @@ PROGRAM sprayer_main
   (* --- commands and setpoints from the gateway / HMI --- *)
   VAR
     cmd_mode AT %MW0 : INT;               (* 0 OFF, 1 CONVENTIONAL, 2 SENSOR *)
-    cmd_source AT %MW1 : INT;             (* 0 AUTO (LiDAR while fresh), 1 OPTICAL only *)
+    cmd_source AT %MW1 : INT;             (* 0 AUTO (LiDAR while fresh), 1 OPTICAL only, 2 MAP (tree map while fresh) *)
     cmd_compensate AT %MW2 : INT;         (* 1 = look-ahead compensation of valve delays *)
     gw_heartbeat AT %MW3 : UINT;          (* gateway heartbeat, changed at least every 100 ms *)
     lidar_mask_left AT %MW4 : WORD;       (* LiDAR canopy per left section, bit k-1 = section k *)
@@ -119,7 +119,7 @@ PROGRAM sprayer_main
   END_VAR
   VAR CONSTANT
     PROGRAM_VERSION : UINT := 16#0100;
-    BUILD_ID : UDINT := 16#E27800B1;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
+    BUILD_ID : UDINT := 16#45050754;      (* written by `sprayer plc build`: a hash of the ST with this literal as 0 *)
     (* the analog scaling of OpenPLC's 16-bit inputs, in counts; `sprayer plc build` writes
        the S7-1200's for that target (sprayer/plcbuild/scl.py, S7_ANALOG_SCALING) *)
     ADC_AT_4MA : REAL := 10922.5;         (* current input over 0-24 mA: 4 mA *)

@@ -137,24 +137,24 @@ def test_the_gateway_service_runs_over_s7(plc, tmp_path):
             service.stop()
 
 
-RATES = [f"lidar_rate_{side}_{k}" for side in ("left", "right") for k in range(1, 6)]
+AREAS = [f"lidar_area_{side}_{k}" for side in ("left", "right") for k in range(1, 6)]
 
 
 def test_s7_writes_one_request_per_run_of_adjacent_slots():
     m = load()
-    # what the LiDAR feed writes with every scan: masks and heartbeat in DB1002, speed and rates in DB1004
+    # what the LiDAR feed writes with every scan: masks and heartbeat in DB1002, speed and cross-sections in DB1004
     slots = [(*S7Link._where(m[n]), m[n]) for n in ["gw_heartbeat", "lidar_mask_left", "lidar_mask_right",
-                                                     "cmd_speed_mps", *RATES]]
+                                                     "cmd_speed_mps", *AREAS]]
     runs = [(r.db, r.start, r.end, [e.name for e in r.entries]) for r in db_runs(slots, 0)]
     assert runs == [(1002, 6, 12, ["gw_heartbeat", "lidar_mask_left", "lidar_mask_right"]),
-                    (1004, 0, 4, ["cmd_speed_mps"]), (1004, 24, 64, RATES)]
+                    (1004, 0, 4, ["cmd_speed_mps"]), (1004, 24, 64, AREAS)]
     # a read may span a few unused bytes; a write never does
     far = [(*S7Link._where(m[n]), m[n]) for n in ["cmd_mode", "lidar_mask_right"]]      # DBW0, DBW10
     assert len(db_runs(far, 0)) == 2 and len(db_runs(far, S7_READ_GAP)) == 1
 
 
-def test_s7_lidar_rates_land_in_one_plc_cycle(plc):
-    """Ten rates written together are seen together by every scan, never half old and half new."""
+def test_s7_lidar_cross_sections_land_in_one_plc_cycle(plc):
+    """Ten cross-sections written together are seen together by every scan, never half old and half new."""
     seen = []
     with S7PlcServer(plc, port=0) as server:
         link = S7Link(port=server.port)
@@ -163,17 +163,17 @@ def test_s7_lidar_rates_land_in_one_plc_cycle(plc):
         def watch():                          # what each scan used, taken under the scan's lock
             while not stop.is_set():
                 with plc.lock:
-                    seen.append(tuple(plc.get(f"instance0.{n}") for n in RATES))
+                    seen.append(tuple(plc.get(f"instance0.{n}") for n in AREAS))
                 time.sleep(0.0003)
         watcher = threading.Thread(target=watch, daemon=True)
         watcher.start()
         try:
             for k in range(1, 81):
-                link.write({n: float(k) for n in RATES})
+                link.write({n: float(k) for n in AREAS})
                 time.sleep(0.001 * (k % 4))
-            assert wait_for(lambda: link.read(RATES)[RATES[-1]] == 80.0)
-            back = link.read(["cmd_mode", *RATES, "st_version"])      # one request across the gaps
-            assert back["st_version"] == 0x0100 and set(back[n] for n in RATES) == {80.0}
+            assert wait_for(lambda: link.read(AREAS)[AREAS[-1]] == 80.0)
+            back = link.read(["cmd_mode", *AREAS, "st_version"])      # one request across the gaps
+            assert back["st_version"] == 0x0100 and set(back[n] for n in AREAS) == {80.0}
         finally:
             stop.set()
             watcher.join()

@@ -10,10 +10,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gateway.plc.exchange_map import Entry, load
+from gateway.plc.exchange_map import load
 from gateway.plc.link import ModbusLink
 from gateway.setpoints import Boom
-from gateway.spraymap.feed import GEOMETRY_REGISTER, MapFeed, Pose, encoder_for, map_source_code
+from gateway.spraymap.feed import MapFeed, Pose, encoder_for, map_source_code
 from gateway.spraymap.lookup import TreeMap
 from sim_plc.modbus_server import ModbusPlcServer
 from sim_plc.plant.signals import ma_raw, volt_counts
@@ -121,23 +121,22 @@ def test_a_stale_or_absent_position_writes_nothing_and_the_plc_falls_back_to_opt
     assert got["do_sec_right_2"] is False                  # optical sees nothing: closed
 
 
-def test_with_the_dose_program_s_registers_the_feed_writes_cross_sections():
+def test_the_feed_writes_cross_sections_and_asks_for_the_map_source():
     xmap = load()
-    template = xmap["lidar_rate_left_1"]
-    extra = {GEOMETRY_REGISTER.format(side=s, k=k): dataclasses.replace(template, name=GEOMETRY_REGISTER.format(
-        side=s, k=k)) for s in ("left", "right") for k in range(1, 6)}
-    dose_map = dataclasses.replace(xmap, entries={**xmap.entries, **extra},
-                                   source_codes={**xmap.source_codes, "SOURCE_MAP": 2})
-    assert isinstance(template, Entry) and map_source_code(dose_map) == 2 and map_source_code(xmap) == 0
+    assert map_source_code(xmap) == xmap.source_codes["SOURCE_MAP"] == 2      # FB_Sprayer's constant
     area = np.zeros((2, 5))
     area[1, :3] = [0.3, 0.6, 0.003]                        # the last: 5 mm deep, below MIN_DEPTH_M
-    written = encoder_for(dose_map, Boom())(area)
+    written = encoder_for(xmap, Boom())(area)
     assert written["lidar_area_right_1"] == 0.3 and written["lidar_area_right_2"] == 0.6
     assert written["lidar_area_right_3"] == 0.0 and written["lidar_mask_right"] == 0b011
-    assert not any(k.startswith("lidar_rate_") for k in written)
-    today = encoder_for(xmap, Boom())(area)                # main: rate % = depth / 1 m, at least 25 %
-    assert today["lidar_rate_right_1"] == 50.0 and today["lidar_rate_right_2"] == 100.0
-    assert today["lidar_mask_right"] == 0b011 and "lidar_area_right_1" not in today
+    assert written["lidar_mask_left"] == 0 and all(written[f"lidar_area_left_{k}"] == 0.0 for k in range(1, 6))
+    # a program without the geometry registers or the map source is refused by name, not fed rates
+    old = dataclasses.replace(xmap, entries={n: e for n, e in xmap.entries.items() if not n.startswith("lidar_area_")},
+                              source_codes={k: v for k, v in xmap.source_codes.items() if k != "SOURCE_MAP"})
+    with pytest.raises(KeyError, match="lidar_area_left_1"):
+        encoder_for(old, Boom())
+    with pytest.raises(KeyError, match="no SOURCE_MAP"):
+        map_source_code(old)
 
 
 def test_a_negative_lookahead_is_refused(plc_link):

@@ -20,7 +20,7 @@ from hmi_helpers import Client, http, logged_in, make_accounts, post, status, wa
 def test_command_codes_come_from_the_exchange_map():
     exchange = load()
     assert exchange.modes() == {"off": 0, "conventional": 1, "sensor": 2}      # FB_Sprayer's MODE_ constants
-    assert exchange.sources() == {"auto": 0, "optical": 1}
+    assert exchange.sources() == {"auto": 0, "optical": 1, "map": 2}
     vocab = Vocabulary.from_map(exchange)
     assert vocab.modes == exchange.modes() and vocab.sources == exchange.sources()
     assert vocab.sections == {side: [f"do_sec_{side}_{k}" for k in range(1, 6)] for side in ("left", "right")}
@@ -64,6 +64,17 @@ def test_command_reaches_the_plc_and_status_follows(field, admin):
     before = s["totals_l"]["conventional"]["left"]
     wait_until(lambda: status(admin)["totals_l"]["conventional"]["left"] > before + 0.01, what="litres counted")
     assert post(admin, {"settings": {"sensor_ahead_m": 0, "valve_open_s": 0}})[0] == 200
+
+
+def test_the_map_source_is_a_command_and_the_status_names_it(field, admin):
+    code, body = post(admin, {"source": "map"})
+    assert code == 200 and body["written"] == {"cmd_source": 2}, body
+    try:
+        s = wait_until(lambda: (x := status(admin))["source"] == "map" and x, what="source map in the status")
+        # no map feed writes geometry here (no gateway heartbeat): the PLC follows the optical sensors
+        assert s["source_active"] == "optical"
+    finally:
+        assert post(admin, {"source": "optical"})[0] == 200
 
 
 @pytest.mark.parametrize("body, field_name", [

@@ -122,7 +122,7 @@ def test_heartbeat_speed_mode_and_source_changes(openplc):
         s.set(dose=dose, nozzle_lps=lps, nozzle_bar=ref).hold(0.3)
     for q in (50.0, 900.0, 990.0, 0.0, 400.0):
         s.set(flow=lph(q)).hold(1.5)                 # the trim pulled both ways, to its bounds and back
-    for mode, source in ((1, 0), (2, 1), (0, 0), (2, 0), (3, 0), (-1, 0), (2, 7)):
+    for mode, source in ((1, 0), (2, 1), (0, 0), (2, 0), (2, 2), (3, 0), (-1, 0), (2, 7)):
         s.set(mode=mode, source=source).hold(0.3)
     s.set(mode_sensor=True).hold(0.3).set(mode_sensor=False).hold(0.3)
     assert_same(openplc, s, "sprayer_modes.st")

@@ -103,3 +103,28 @@ def test_out_of_range_cross_sections_are_clamped_and_flagged(rig, bad):
         rig.scan(1)
         sprayed += rig.valves("left")[0] and not rig.get("do_pwm_left_1")
     assert sprayed == (100 if bad > 100.0 else 0)
+
+
+def test_map_source_follows_the_gateway_geometry_and_falls_back_as_the_lidar_does(rig):
+    gw = Gateway(rig)
+    rig.set("cmd_source", const(rig, "SOURCE_MAP"))
+    for name, value in (("cfg_dose_l_m3", 0.033), ("cfg_nozzle_flow_lps", 0.025), ("cfg_nozzle_ref_bar", 1.72)):
+        rig.set(name, value)             # dosed, so that a refused command would show as ALM_BAD_COMMAND
+    rig.optical("right", None)           # the optical sensors see nothing: only the map opens sections
+    gw.lidar("right", 0b00011)
+    gw.run(0.5)
+    assert rig.status() & const(rig, "STS_SOURCE_LIDAR")
+    assert rig.valves("right") == (True, True, False, False, False)
+    assert not rig.alarms() & const(rig, "ALM_BAD_COMMAND")
+    gw.alive = False                     # the map feed stops (no position): optical within half a second
+    gw.run(0.5)
+    assert not rig.status() & const(rig, "STS_SOURCE_LIDAR")
+    assert rig.open_count("right") == 0
+    assert rig.alarms() & const(rig, "ALM_GATEWAY_STALE")
+
+
+def test_a_source_the_program_does_not_know_is_a_bad_command(rig):
+    rig.set("cmd_source", 3)
+    Gateway(rig).run(0.3)
+    assert rig.alarms() & const(rig, "ALM_BAD_COMMAND")
+    assert not rig.status() & const(rig, "STS_SOURCE_LIDAR")
