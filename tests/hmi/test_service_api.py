@@ -102,8 +102,9 @@ def test_the_dose_reaches_the_plc_and_the_status_shows_it(field, admin):
     code, body = post(admin, {"dose": 0.033})
     assert code == 200, body
     assert body["written"] == {"cfg_dose_l_m3": 0.033}
-    s = wait_until(lambda: (x := status(admin))["dose_l_m3"] and x, what="the dose in the status")
-    assert s["dose_l_m3"] == pytest.approx(0.033)
+    # the field is shared by the tests (another may have left its dose): wait for this one
+    s = wait_until(lambda: (x := status(admin))["dose_l_m3"] == pytest.approx(0.033) and x,
+                   what="the dose 0.033 in the status")
     assert s["trim"] == pytest.approx(1.0, abs=0.5) and s["max_speed_kmh"] is None    # not dosing: none
     code, answer = post(admin, {"dose": -1})
     assert code == 400 and "would spray nothing" in answer["error"]
