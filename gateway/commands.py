@@ -206,7 +206,7 @@ def parse_command(body: object, vocab: Vocabulary) -> dict[str, float]:
     return out
 
 
-def parse_dose(value) -> float:
+def parse_dose(value: object) -> float:
     """The dose in litres per m3 of canopy, refused with the reason when it is not one."""
     lo, hi = DOSE_LIMITS_L_M3
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

@@ -37,7 +37,7 @@ class LidarFeed:
         # each side's tree centre line, followed from the trunks as they pass (the canopy's depth is
         # measured to it); until a trunk is seen, the configured one
         self.centres = dict.fromkeys(("left", "right"), params.row_center_m)
-        self._trunk_seen = set()
+        self._trunk_seen: set[str] = set()
         self.configured = False
 
     def reconfigure(self) -> None:
