@@ -60,7 +60,8 @@ def test_each_tree_s_litres_come_from_the_nozzles_and_are_written_as_the_as_appl
         assert (folder / "map.png").stat().st_size > 10_000
         tim = ET.parse(folder / "TASKDATA" / "TASKDATA.XML").getroot().find("TSK/TIM")
         total_ml = next(int(d.get("B")) for d in tim.findall("DLV") if d.get("C") == "DET-1")
-        assert total_ml == pytest.approx(1000 * nozzles, abs=2)
+        # the TaskData totals are whole ml per section, the summary's litres to 10 ml: 5 + 5 ml apart at most
+        assert total_ml == pytest.approx(1000 * row["litres_nozzles"], abs=10)
     # spraying only at the canopy puts less beside the trees, and less per m3 on them, than spraying everything
     conv, lidar = by_pass["conventional"], by_pass["sensor, LiDAR"]
     assert lidar["litres_off_target"] < 0.5 * conv["litres_off_target"]
