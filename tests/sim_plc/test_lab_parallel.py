@@ -4,6 +4,7 @@ import csv
 
 import pytest
 
+from sim_plc.lab.consumption import MODES
 from sim_plc.lab.protocol import LagProtocol
 from sim_plc.lab.rig import PlcSpec
 from sim_plc.lab.run import run_lab
@@ -27,7 +28,8 @@ def test_two_workers_give_what_one_gives(tmp_path):
     assert _same(one.off.events, two.off.events) and _same(one.on.events, two.on.events)
     assert _same(one.consumption, two.consumption)
     assert one.tables_md == two.tables_md and one.sim_s == two.sim_s
-    assert counted[1] == counted[2] == 2 * 2 * 2 + 2 * 2          # every pass reported once
+    # every pass reported once: 2 settings x 2 speeds x 2 passes, and 2 speeds x the 3 consumption modes
+    assert counted[1] == counted[2] == 2 * 2 * 2 + 2 * len(MODES)
     assert (tmp_path / "w1" / "lag_events.csv").read_text() == (tmp_path / "w2" / "lag_events.csv").read_text()
     # a different seed draws other plants: the comparison above could have failed
     other = run_lab(tmp_path / "s8", LagProtocol(speeds_kmh=(3.0, 6.0), replications=2, seed=8),
