@@ -188,18 +188,26 @@ def compiler_lines(log: str, line_map) -> list[str]:
 
 def check_running(read: Callable[[list[str]], dict], want_build: int | None, timeout: float) -> tuple[dict, dict]:
     """Two reads of the build id, version and heartbeat: the second once the heartbeat moved.
-    Raises DeployError when the PLC runs another build or its heartbeat stands still."""
+    The build id is judged on the second: until its first scan a PLC publishes 0 (OpenPLC serves
+    Modbus before that, seconds before with the psm layer). Raises DeployError when the PLC runs
+    another build or its heartbeat stands still."""
     names = ["st_heartbeat", "st_version"] + (["st_build_id"] if want_build is not None else [])
+
+    def other_build(values: dict) -> None:
+        if want_build is not None and values["st_build_id"] != want_build:
+            raise DeployError(f"the PLC runs build 16#{values['st_build_id']:08X}, not this build "
+                              f"16#{want_build:08X}: another program answers on Modbus (is it the right PLC and port?)")
     first = read(names)
-    if want_build is not None and first["st_build_id"] != want_build:
-        raise DeployError(f"the PLC runs build 16#{first['st_build_id']:08X}, not this build 16#{want_build:08X}: "
-                          "another program answers on Modbus (is it the right PLC and port?)")
+    if want_build is not None and first["st_build_id"] != 0:
+        other_build(first)                 # a published id is past the first scan: judged at once
     deadline = time.monotonic() + timeout
     while True:
         time.sleep(0.1)
         second = read(names)
         if second["st_heartbeat"] != first["st_heartbeat"]:
-            return first, second
+            break
         if time.monotonic() > deadline:
             raise DeployError(f"the PLC's heartbeat (st_heartbeat) stays at {first['st_heartbeat']} for "
                               f"{timeout:.0f} s: the program does not scan")
+    other_build(second)
+    return first, second
