@@ -309,10 +309,10 @@ def _register_deploy(sub) -> None:
 
 def _cmd_hil(args) -> int:
     """The sprayer program on a real OpenPLC with the plant model behind its psm layer."""
-    import socket
     from pathlib import Path
 
     from gateway.plc.exchange_map import load
+    from sim_plc.matiec.runtime import free_port
     from sprayer import hil
     from sprayer import plcdeploy as dep
     if args.files:
@@ -322,9 +322,7 @@ def _cmd_hil(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     params = hil.hil_params()
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        control_port = s.getsockname()[1]
+    control_port = free_port()
     config = out / "psm_plant.json"
     try:
         password = _password(args)

@@ -12,6 +12,7 @@ import pytest
 
 from gateway.plc.exchange_map import load
 from sim_plc.hil import psm_plant
+from sim_plc.matiec.runtime import free_port
 from sprayer import hil
 
 # psm.cpp's requests, byte for byte (tid 1, unit 0)
@@ -23,12 +24,6 @@ STOP_PSM = bytes([0, 1, 0, 0, 0, 6, 0, 6, 0, 50, 0, 127])
 def write_dig_out(coil_bytes: bytes) -> bytes:
     body = coil_bytes.ljust(50, b"\0")
     return bytes([0, 1, 0, 0, 0, 57, 0, 15, 0, 0, 0x01, 0x90, 50]) + body
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def exchange(sock: socket.socket, request: bytes) -> bytes:
