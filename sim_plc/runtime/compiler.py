@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_plc.runtime import helpers
-from sim_plc.runtime.names import collect_names, count_refs, has_return, loop_nesting, statement_count, invariant, may_overflow, real32
+from sim_plc.runtime.names import collect_names, count_refs, expanded_size, has_return, loop_nesting, invariant, may_overflow, real32
 from sim_plc.runtime.values import copyinto, default_value, mkarr, setf, wrap_value
 from sim_plc.st import ast as A
 from sim_plc.st.model import Model
@@ -30,9 +30,10 @@ from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem
 GEN_FILENAME = "<soft-plc>"
 LOOP_LIMIT = 1_000_000      # iterations of one WHILE/REPEAT (or non-constant FOR) loop in one scan
 INLINE_DEPTH = 3            # FB bodies written into their callers, at most this deep
-INLINE_STATEMENTS = 400     # ... and at most this big (statements)
+INLINE_STATEMENTS = 100     # ... and at most this big (statements, with the bodies they inline)
 INLINE_LOOPS = 8            # ... while loops stay at most this deep (Python allows 20 nested blocks)
 LOCAL_REFS = 3             # a body keeps a variable it names this often (loops weighted) in a local
+INT_TABLE_OFFSET = 32768    # _I2F[i + this]: an integer of 16 bits or fewer (INT, UINT, ...) as REAL
 FLAT_CHAIN_TERMS = 32       # a chain of this many operations is folded flat (Python nests at most 200)
 
 
@@ -54,6 +55,7 @@ class _Gen:
         self.tmp = 0
         self.diags: list[Diagnostic] = []
         self.libm: set[tuple[str, str, int]] = set()      # (name in the code, IEC function, bits)
+        self.int_table = False                              # the code converts 16-bit integers to REAL
 
     # ------------------------------------------------------------ output
     def emit(self, ind: int, text: str) -> None:
@@ -260,34 +262,82 @@ class _Gen:
         return out
 
     def can_inline(self, pou: PouInfo) -> bool:
-        """An FB body is written into its caller (no call, no locals to load and store) when it
-        has no RETURN, is small, and the loops it adds stay well inside Python's 20 nested blocks."""
+        """An FB body is written into its caller (no call) when it has no RETURN, is small with
+        the bodies it inlines in turn (so a caller's locals stay few: past 256 each costs an extra
+        instruction), and its loops and try blocks stay well inside Python's 20 nested blocks."""
         body = pou.pou.body
         return (self.inline_depth < INLINE_DEPTH and pou.kind == "FUNCTION_BLOCK"
-                and statement_count(body) <= INLINE_STATEMENTS and not has_return(body)
-                and self.loop_depth + loop_nesting(body) <= INLINE_LOOPS)
+                and expanded_size(body) <= INLINE_STATEMENTS and not has_return(body)
+                and self.loop_depth + self.inline_depth + loop_nesting(body) <= INLINE_LOOPS)
 
-    def inline_call(self, pou: PouInfo, inst: str, ind: int) -> None:
+    def inline_call(self, pou: PouInfo, inst: str, ind: int, given: dict[str, str]) -> dict[str, str]:
+        """The FB's body in place, the variables it names often in locals (its elementary inputs
+        given straight to them), written back to the instance at the end; returns the locals."""
         saved = (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span)
         alias = self.new_tmp()
         self.emit(ind, f"{alias} = {inst}")
         self.info, self.inline, self.safe = pou, self.pou_constants(pou), {}
         self.self_code, self.prefix, self.local = alias, f"v{alias}_", set()
         self.inline_depth += 1
-        for k, v in pou.vars.items():
-            if v.section == "VAR_TEMP" and k not in self.inline:
+        body = pou.pou.body
+        used, assigned = set(), set()
+        collect_names(body, used, assigned)
+        refs = count_refs(body)
+        stores = []
+        for k in sorted(used | assigned | set(given)):
+            v = pou.vars[k] if k in pou.vars else None
+            if v is None or v.section == "VAR_EXTERNAL" or k in self.inline:
+                continue
+            if v.section == "VAR_TEMP":
                 self.local.add(k)
                 self.emit(ind, f"{self.prefix}{k} = {self.init_code(v.type, v.init, pou.vars)}")
-        self.block(pou.pou.body, ind)
+                continue
+            if refs[k] < LOCAL_REFS:
+                if k in given:
+                    self.emit(ind, f"{alias}.{k} = {given[k]}")
+                continue
+            self.local.add(k)
+            self.emit(ind, f"{self.prefix}{k} = {given[k] if k in given else f'{alias}.{k}'}")
+            if k in given or (k in assigned and isinstance(v.type, (Elem, EnumT))):
+                stores.append(f"{alias}.{k} = {self.prefix}{k}")
+        if stores:
+            self.emit(ind, "try:")
+            self.block(body, ind + 1)
+            self.span = pou.pou.span
+            self.emit(ind, "finally:")
+            for line in stores:
+                self.emit(ind + 1, line)
+        else:
+            self.block(body, ind)
+        out = {k: f"{self.prefix}{k}" for k in self.local}
         self.inline_depth -= 1
         self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span = saved
+        return out
 
     def block(self, stmts: list[A.Stmt], ind: int) -> None:
+        """Statements in sequence. An integer variable given a value of known bounds by one of them
+        and not assigned by those after it keeps those bounds for the rest of the sequence: indexes
+        and arithmetic on it there need no checks."""
+        after: list[set[str]] = [set() for _ in stmts]
+        later: set[str] = set()
+        for i in range(len(stmts) - 1, -1, -1):
+            after[i] = set(later)
+            collect_names(stmts[i:i + 1], set(), later)
         n = len(self.lines)
-        for s in stmts:
+        added = []
+        for i, s in enumerate(stmts):
             self.stmt(s, ind)
+            if isinstance(s, A.Assign) and isinstance(s.target, A.Name):
+                key = s.target.name.upper()
+                v = self.info.vars.get(key)
+                if v is not None and v.section != "VAR_EXTERNAL" and key not in after[i] and key not in self.safe \
+                        and self.fits(s.value, v.type) and (r := self.int_range(s.value)) is not None:
+                    self.safe[key] = r
+                    added.append(key)
         if len(self.lines) == n:
             self.emit(ind, "pass")
+        for key in added:
+            self.safe.pop(key, None)
 
     def stmt(self, s: A.Stmt, ind: int) -> None:
         self.span = s.span
@@ -374,15 +424,15 @@ class _Gen:
         used, assigned = set(), set()
         collect_names(s.body, used, assigned)
         step = self.const_int(s.step) if s.step is not None else 1
-        start_c, end_c = self.const_int(s.start), self.const_int(s.end)
         bounds_fixed = (key not in assigned and step not in (None, 0) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
         if bounds_fixed:
             lo_t, hi_t = self.new_tmp(), self.new_tmp()
             self.emit(ind, f"{lo_t} = {self.ex(s.start)}")
             self.emit(ind, f"{hi_t} = {self.ex(s.end)}")
-            if start_c is not None and end_c is not None:
-                self.safe[key] = (start_c, end_c) if step > 0 else (end_c, start_c)
+            rs, re_ = self.int_range(s.start), self.int_range(s.end)
+            if rs is not None and re_ is not None:
+                self.safe[key] = (rs[0], re_[1]) if step > 0 else (re_[0], rs[1])
             stop = f"{hi_t} + 1" if step > 0 else f"{hi_t} - 1"
             self.emit(ind, f"for {var} in range({lo_t}, {stop}, {step}):")
             self.block(s.body, ind + 1)
@@ -432,23 +482,27 @@ class _Gen:
             return
         inst = self.name_code(callee.instance.key, c.span, callee.instance)
         pou = callee.pou
-        post = []
+        inline = self.can_inline(pou)
+        post, given = [], {}
         for a in c.args:
             p = pou.vars[a.name.upper()]
             if p.section == "VAR_OUTPUT":
-                post.append(f"{self.ex(a.value)} = {inst}.{p.key}")
+                post.append((self.ex(a.value), p.key))
             elif p.section == "VAR_IN_OUT":
                 self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
                 if isinstance(p.type, (Elem, EnumT)):
-                    post.insert(0, f"{self.ex(a.value)} = {inst}.{p.key}")
+                    post.insert(0, (self.ex(a.value), p.key))
+            elif inline and isinstance(p.type, (Elem, EnumT)):
+                given[p.key] = self.store(a.value, p.type)
             else:
                 self.emit(ind, f"{inst}.{p.key} = {self.store(a.value, p.type)}")
-        if self.can_inline(pou):
-            self.inline_call(pou, inst, ind)
+        local: dict[str, str] = {}
+        if inline:
+            local = self.inline_call(pou, inst, ind, given)
         else:
             self.emit(ind, f"B_{pou.key}({inst})")
-        for line in post:
-            self.emit(ind, line)
+        for target, key in post:
+            self.emit(ind, f"{target} = {local.get(key) or f'{inst}.{key}'}")
 
     # ------------------------------------------------------------ expressions
     def wrap(self, code: str, t) -> str:
@@ -460,9 +514,62 @@ class _Gen:
             return f"(({code}) & {m})"
         return code
 
+    def int_range(self, e: A.Expr) -> tuple[int, int] | None:
+        """Bounds of an integer expression's value where C computes it without wrapping at any
+        step (each step inside C's int, or inside its own type from 32 bits on), else None."""
+        t = e.rtype
+        if not (isinstance(t, Elem) and t.category in ("INT", "BIT")):
+            return None
+        r: tuple[int, int] | None = None
+        if isinstance(e, A.Literal):
+            r = (e.value, e.value) if isinstance(e.value, int) and not isinstance(e.value, bool) else None
+        elif isinstance(e, A.Name):
+            key = e.name.upper()
+            c = self.const_int(e) if key in self.inline else None
+            r = self.safe.get(key) or ((c, c) if c is not None else None)
+            if r is None and t is not ANY_INT:
+                r = (t.lo, t.hi)
+        elif isinstance(e, (A.Member, A.Index)):
+            r = None if t is ANY_INT else (t.lo, t.hi)
+        elif isinstance(e, A.Unary) and e.op == "-":
+            a = self.int_range(e.operand)
+            r = (-a[1], -a[0]) if a else None
+        elif isinstance(e, A.Binary) and e.op in ("+", "-", "*"):
+            a, b = self.int_range(e.left), self.int_range(e.right)
+            if a and b:
+                if e.op == "+":
+                    r = (a[0] + b[0], a[1] + b[1])
+                elif e.op == "-":
+                    r = (a[0] - b[1], a[1] - b[0])
+                else:
+                    p = [x * y for x in a for y in b]
+                    r = (min(p), max(p))
+        elif isinstance(e, A.Binary) and e.op == "MOD" and (m := self.const_int(e.right)) is not None and m > 0:
+            a = self.int_range(e.left)           # C's %: the sign of the dividend
+            r = (0 if a and a[0] >= 0 else -(m - 1), min(a[1], m - 1) if a and a[1] >= 0 else (0 if a else m - 1))
+        elif isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("MIN", "MAX", "LIMIT"):
+            rs = [self.int_range(a.value) for a in e.args]
+            if all(rs):
+                los, his = [x[0] for x in rs], [x[1] for x in rs]
+                if e.sym.name == "MIN":
+                    r = (min(los), min(his))
+                elif e.sym.name == "MAX":
+                    r = (max(los), max(his))
+                elif len(rs) == 3:                 # MN or MX, or IN strictly between them
+                    r = (min(los[0], los[2]), max(his[0], his[2]))
+        if r is None:
+            return None
+        lo, hi = (t.lo, t.hi) if t.bits >= 32 and t is not ANY_INT else (-(1 << 31), (1 << 31) - 1)
+        return r if lo <= r[0] and r[1] <= hi else None
+
+    def fits(self, e: A.Expr, t) -> bool:
+        """True when e's value certainly lies in t's range: no wrap is needed where C casts it."""
+        r = self.int_range(e)
+        return r is not None and isinstance(t, Elem) and t.lo <= r[0] and r[1] <= t.hi
+
     def store(self, e: A.Expr, t) -> str:
         code = self.ex(e)
-        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e):
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e) and not self.fits(e, t):
             return self.wrap(code, t)
         if isinstance(t, Elem) and t.category == "REAL" and t.bits == 64 and e.rtype is not t:
             return f"float({code})"
@@ -526,7 +633,7 @@ class _Gen:
         """An argument as MatIEC passes it: cast to the parameter's type ((INT)(a + b) wraps)."""
         code = self.ex(e)
         t = e.rtype
-        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e):
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e) and not self.fits(e, t):
             return self.wrap(code, t)
         return code
 
@@ -535,7 +642,7 @@ class _Gen:
         are not promoted, so their arithmetic wraps at their width (UDINT 0 - 1 > 0)."""
         code = self.ex(e)
         t = e.rtype
-        if isinstance(t, Elem) and t.category in ("INT", "BIT") and t.bits >= 32 and may_overflow(e):
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and t.bits >= 32 and may_overflow(e) and not self.fits(e, t):
             return self.wrap(code, t)
         return code
 
@@ -543,6 +650,13 @@ class _Gen:
         if isinstance(e, A.Literal):
             return self.literal(e)
         if isinstance(e, A.Binary) and self.in_double(e):
+            # REAL op a literal that REAL holds exactly: C's double result rounded to REAL is the
+            # REAL operation's (both round correctly, and double has more than twice the bits)
+            left, right = _f32_exact_literal(e.left), _f32_exact_literal(e.right)
+            if left is not None and right is None and not self.in_double(e.right):
+                return f"({self.const_name(left, 'f32')} {e.op} {self.ex(e.right)})"
+            if right is not None and left is None and not self.in_double(e.left):
+                return f"({self.ex(e.left)} {e.op} {self.const_name(right, 'f32')})"
             return f"(_F32_1 * {self.exd(e)})"
         if isinstance(e, A.Name):
             if isinstance(e.sym, EnumT):
@@ -581,12 +695,15 @@ class _Gen:
         if c is not None:
             return str(c - lo)
         code = self.ex(i)
-        if isinstance(i, A.Name) and i.name.upper() in self.safe:
-            slo, shi = self.safe[i.name.upper()]
-            if lo <= slo and shi <= hi:
-                return code if lo == 0 else f"{code} - {lo}"
+        r = self.int_range(i)
+        if r is not None and lo <= r[0] and r[1] <= hi:
+            return code if lo == 0 else f"{code} - {lo}"
         if isinstance(i, A.Name):
             off = f"{code} - {lo}" if lo else code
+            if r is not None and r[1] <= hi:
+                return f"{off} if {code} >= {lo} else oob({code}, {lo}, {hi})"
+            if r is not None and r[0] >= lo:
+                return f"{off} if {code} <= {hi} else oob({code}, {lo}, {hi})"
             return f"{off} if {lo} <= {code} <= {hi} else oob({code}, {lo}, {hi})"
         return f"chk({code}, {lo}, {hi})"
 
@@ -625,7 +742,7 @@ class _Gen:
             if real32(lt) and (self.in_double(e.left) or self.in_double(e.right)):
                 lit = _f32_exact_literal(e.right)
                 if lit is not None and not self.in_double(e.left):
-                    return f"(not not ({a} {pyop} {lit}))"
+                    return f"(not not ({a} {pyop} {self.const_name(lit, 'f32')}))"
                 return f"({self.exd(e.left)} {pyop} {self.exd(e.right)})"
             if cat == "REAL" and isinstance(lt, Elem) and lt.bits == 32:
                 return f"(not not ({a} {pyop} {b}))"     # numpy's bool_ -> a Python bool
@@ -705,6 +822,9 @@ class _Gen:
         if key in ("SHL", "SHR", "ROL", "ROR"):
             bits = at.bits
             if key == "SHL":
+                x, n = self.int_range(vals[0]), self.int_range(vals[1])
+                if x and n and x[0] >= 0 and 0 <= n[0] and n[1] < 32 and (x[1] << n[1]) <= at.hi:
+                    return f"({codes[0]} << {codes[1]})"
                 return self.wrap(f"{codes[0]} << {codes[1]}", at)
             if key == "SHR":
                 return f"({codes[0]} >> {codes[1]})"
@@ -739,6 +859,9 @@ class _Gen:
                 inner = f"str_to_float({c})"
             else:
                 inner = f"float({c})"
+            if d.bits == 32 and sc in ("INT", "BIT") and s.bits <= 16:
+                self.int_table = True
+                return f"_I2F[{c} + {INT_TABLE_OFFSET}]"
             if d.bits == 32:
                 return c if s is d else f"(_F32_1 * {inner})"
             return inner
@@ -768,13 +891,13 @@ def _plain(code: str) -> bool:
     return _PLAIN.fullmatch(code) is not None
 
 
-def _f32_exact_literal(e: A.Expr) -> str | None:
-    """An untyped REAL literal (a C double) that float32 holds exactly, as Python code: comparing
+def _f32_exact_literal(e: A.Expr) -> float | None:
+    """The value of an untyped REAL literal (a C double) that float32 holds exactly: comparing
     a REAL with it in float32 or in double gives the same answer."""
     if isinstance(e, A.Literal) and e.kind == "real" and not e.type_prefix:
         v = float(e.value)
         if math.isfinite(v) and float(np.float32(v)) == v:
-            return repr(v)
+            return v
     return None
 
 
@@ -813,6 +936,8 @@ def _compile(model: Model) -> Compiled:
     }
     for fn, key, bits in g.libm:
         ns[fn] = helpers.real_function(key, bits)
+    if g.int_table:
+        ns["_I2F"] = helpers.int16_to_real()
     for name in ("fold_add", "fold_mul", "idiv", "imod", "fdiv", "limit", "real_to_int", "real_to_uint", "trunc",
                  "time_to_int", "time_to_real", "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float",
                  "loop_limit"):

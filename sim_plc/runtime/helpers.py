@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import math
 
 import numpy as np
@@ -112,6 +113,13 @@ def real_function(iec: str, bits: int):
     if bits == 32:
         return lambda *a: f32(fn(*a))
     return fn
+
+
+@functools.cache
+def int16_to_real() -> list:
+    """Every integer from -32768 to 65535 as float32 (exact), by i + 32768: converting a 16-bit
+    integer to REAL by looking it up costs a third of numpy's conversion."""
+    return [f32(i) for i in range(-32768, 65536)]
 
 
 def limit(mn, x, mx):

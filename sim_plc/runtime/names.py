@@ -26,8 +26,12 @@ def may_overflow(e: A.Expr) -> bool:
     return False
 
 
+PURE_STD = ("MIN", "MAX", "LIMIT", "ABS", "SEL", "MOVE")     # standard functions of their arguments alone
+
+
 def invariant(e: A.Expr, assigned: set[str]) -> bool:
-    """True when e only reads literals and local variables the loop body never assigns."""
+    """True when e only reads literals and local variables the loop body never assigns (through
+    operators and the standard functions of their arguments alone)."""
     if isinstance(e, A.Literal):
         return True
     if isinstance(e, A.Name):
@@ -36,6 +40,8 @@ def invariant(e: A.Expr, assigned: set[str]) -> bool:
         return invariant(e.operand, assigned)
     if isinstance(e, A.Binary):
         return invariant(e.left, assigned) and invariant(e.right, assigned)
+    if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in PURE_STD:
+        return all(not a.output and invariant(a.value, assigned) for a in e.args)
     return False
 
 
@@ -180,8 +186,14 @@ def _children(s) -> list[list]:
     return []
 
 
-def statement_count(stmts) -> int:
-    return sum(1 + sum(statement_count(b) for b in _children(s)) for s in stmts)
+def expanded_size(stmts) -> int:
+    """Statements with the bodies of the FBs they call counted in (what inlining writes out)."""
+    n = 0
+    for s in stmts:
+        n += 1 + sum(expanded_size(b) for b in _children(s))
+        if isinstance(s, A.CallStmt) and isinstance(s.call.sym, Callee) and s.call.sym.kind == "fb" and s.call.sym.pou:
+            n += expanded_size(s.call.sym.pou.pou.body)
+    return n
 
 
 def has_return(stmts) -> bool:
