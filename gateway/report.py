@@ -37,7 +37,7 @@ class SurveyReport:
 
     @property
     def empty(self) -> bool:
-        return all(s.tree_count == 0 for s in self.sides.values())
+        return all(s.tree_count + s.hedge_count == 0 for s in self.sides.values())
 
 
 def build_report(trees: Sequence, displacement_m: float, facts: FieldFacts = FieldFacts(),
@@ -51,7 +51,8 @@ def build_report(trees: Sequence, displacement_m: float, facts: FieldFacts = Fie
         sides[side] = side_savings(
             [t.height_m for t in ts], [t.volume_m3 for t in ts], [t.start_m for t in ts],
             [t.end_m for t in ts], [t.center_m for t in ts], displacement_m, k=k,
-            row_width_m=row_width_m, row_spacing_m=facts.row_spacing_m, row_height_m=row_height_m)
+            row_width_m=row_width_m, row_spacing_m=facts.row_spacing_m, row_height_m=row_height_m,
+            kinds=[t.kind for t in ts])
     notes = []
     if not trees:
         notes.append("Empty run: no trees were detected, so there is nothing to save against the TRV.")
@@ -112,6 +113,8 @@ def report_to_markdown(r: SurveyReport) -> str:
         row("", "Spray Liquid ON (l) (equation 7)", lambda s: s.on_l),
         row("", "Spray Liquid ON (l/ha) (equation 10)", lambda s: s.on_l_per_ha, 0),
         row("Perception algorithm", "Tree Count", lambda s: s.tree_count, 0),
+        *([row("", "Hedge Segments", lambda s: s.hedge_count, 0), row("", "Hedge Length (m)", lambda s: s.hedge_length_m)]
+          if R.hedge_count or L.hedge_count else []),
         row("", "Tree Average Spacing (m)", lambda s: s.mean_spacing_m),
         row("", "Tree Average Height (m)", lambda s: s.mean_height_m),
         row("Algorithm ON/OFF", "Displacement with Tree (m)", lambda s: s.displacement_with_trees_m),

@@ -6,6 +6,7 @@ sprayer covers half the inter-row and half its row's canopy. All pure functions.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,7 +99,9 @@ def mean_spacing_m(center_m: ArrayLike) -> float | None:
 class SideSavings:
     """Every Table 1 figure of one side; None where the inputs cannot give it (see notes)."""
 
-    tree_count: int
+    tree_count: int                 # trees only: a hedge segment is not a tree
+    hedge_count: int                # segments of touching canopies measured as one piece
+    hedge_length_m: float
     mean_spacing_m: float | None
     mean_height_m: float | None
     displacement_m: float
@@ -120,22 +123,32 @@ class SideSavings:
 def side_savings(heights_m: ArrayLike, volumes_m3: ArrayLike, start_m: ArrayLike, end_m: ArrayLike, center_m: ArrayLike,
                  displacement_m: float,
                  k: float = DEFAULT_K_L_PER_M3, row_width_m: float = DEFAULT_ROW_WIDTH_M,
-                 row_spacing_m: float = DEFAULT_ROW_SPACING_M, row_height_m: float | None = None) -> SideSavings:
-    """Table 1 for one side from its trees (arrays) and the displacement D.
+                 row_spacing_m: float = DEFAULT_ROW_SPACING_M, row_height_m: float | None = None,
+                 kinds: Sequence[str] | None = None) -> SideSavings:
+    """Table 1 for one side from its canopy pieces (arrays) and the displacement D.
 
-    RH is the trees' mean height unless row_height_m is given. With no trees or no
-    displacement the figures that would divide by zero are None and a note says why.
+    `kinds` says of each piece whether it is a "tree" or a "hedge" segment (all trees when not
+    given): a hedge's volume, height and extent count like a tree's, but it is not counted as
+    a tree nor spaced like one. RH is the pieces' mean height unless row_height_m is given. With
+    no trees or no displacement the figures that would divide by zero are None and a note says why.
     """
     heights, volumes = np.asarray(heights_m, float), np.asarray(volumes_m3, float)
     _nonneg(displacement_m=displacement_m, k=k, row_width_m=row_width_m, row_spacing_m=row_spacing_m)
     notes: list[str] = []
     n = int(heights.size)
+    hedge = np.array([k == "hedge" for k in kinds], bool) if kinds is not None else np.zeros(n, bool)
+    if hedge.size != n:
+        raise ValueError(f"kinds: {hedge.size} given for {n} canopy pieces")
     rh = row_height_m if row_height_m is not None else (float(np.mean(heights)) if n else None)
     dwt = displacement_with_trees_m(start_m, end_m)
     tv = float(np.sum(volumes)) if n else 0.0
     ca = covered_area_m2(displacement_m, row_spacing_m)
     if n == 0:
         notes.append("no trees detected on this side")
+    hedge_length = float(np.sum((np.asarray(end_m, float) - np.asarray(start_m, float))[hedge])) if hedge.any() else 0.0
+    if hedge.any():
+        notes.append(f"{int(hedge.sum())} hedge segment(s), {hedge_length:.1f} m of touching canopies: their volume "
+                     f"is sprayed, but they are not counted as trees")
     if rh is None:
         notes.append("no row height (no trees): TRV volumes and savings cannot be computed")
     if ca <= 0:
@@ -154,7 +167,8 @@ def side_savings(heights_m: ArrayLike, volumes_m3: ArrayLike, start_m: ArrayLike
     if v_on == 0.0:
         notes.append("TRV volume is zero: savings cannot be computed")
     return SideSavings(
-        tree_count=n, mean_spacing_m=mean_spacing_m(center_m), mean_height_m=rh,
+        tree_count=n - int(hedge.sum()), hedge_count=int(hedge.sum()), hedge_length_m=hedge_length,
+        mean_spacing_m=mean_spacing_m(np.asarray(center_m, float)[~hedge]), mean_height_m=rh,
         displacement_m=displacement_m, covered_area_m2=ca, row_volume_m3=trv,
         on_l=v_on, on_l_per_ha=per_ha(v_on), displacement_with_trees_m=dwt,
         on_off_l=v_onoff, on_off_l_per_ha=per_ha(v_onoff), saving_on_off_pct=saving(v_onoff),

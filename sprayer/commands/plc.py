@@ -269,19 +269,25 @@ def _compile_errors(log: str, text: str, where) -> list[str]:
     return lines or [line for line in log.splitlines()[-12:] if line.strip()]
 
 
-def _modbus(host: str, port: int, exchange, timeout: float):
-    """A Modbus link to the started PLC (it opens its port a moment after start_plc)."""
-    from gateway.plc.link import ModbusLink, PlcLinkError
+def _retry(attempt, errors, timeout: float, period: float, failure: str):
+    """attempt() until it stops raising `errors`; after `timeout` s a DeployError saying `failure`."""
     from sprayer.plcdeploy import DeployError
     deadline = time.monotonic() + timeout
     while True:
         try:
-            return ModbusLink(host, port, exchange=exchange)
-        except PlcLinkError as exc:
+            return attempt()
+        except errors as exc:
             if time.monotonic() > deadline:
-                raise DeployError(f"the PLC does not answer on Modbus TCP at {host}:{port} {timeout:.0f} s after "
-                                  f"start (is Modbus enabled on that port in OpenPLC's Settings?)") from exc
-            time.sleep(0.3)
+                raise DeployError(failure) from exc
+            time.sleep(period)
+
+
+def _modbus(host: str, port: int, exchange, timeout: float):
+    """A Modbus link to the started PLC (it opens its port a moment after start_plc)."""
+    from gateway.plc.link import ModbusLink, PlcLinkError
+    return _retry(lambda: ModbusLink(host, port, exchange=exchange), PlcLinkError, timeout, 0.3,
+                  f"the PLC does not answer on Modbus TCP at {host}:{port} {timeout:.0f} s after "
+                  f"start (is Modbus enabled on that port in OpenPLC's Settings?)")
 
 
 def _deploy_arguments(p) -> None:
@@ -387,17 +393,9 @@ def _cmd_hil(args) -> int:
 
 def _wait_port(port: int, timeout: float) -> None:
     import socket
-    from sprayer.plcdeploy import DeployError
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-            return
-        except OSError:
-            if time.monotonic() > deadline:
-                raise DeployError(f"the plant model did not start behind OpenPLC's psm layer (no control port {port} "
-                                  f"in {timeout:.0f} s): see OpenPLC's log on its Dashboard") from None
-            time.sleep(0.2)
+    _retry(lambda: socket.create_connection(("127.0.0.1", port), timeout=0.5).close(), OSError, timeout, 0.2,
+           f"the plant model did not start behind OpenPLC's psm layer (no control port {port} "
+           f"in {timeout:.0f} s): see OpenPLC's log on its Dashboard")
 
 
 def _register_hil(sub) -> None:

@@ -80,3 +80,21 @@ def test_one_empty_side_is_reported_as_such():
     assert j["sides"]["left"]["on_l"] is None
     assert any("no trees" in n for n in j["sides"]["left"]["notes"])
     assert "left: no trees detected on this side" in report_to_markdown(r)
+
+
+def test_a_hedge_segment_is_sprayed_but_not_counted_as_a_tree():
+    trees = row_of_trees("right", 6)
+    hedge = Tree(side="right", index=6, start_m=14.0, end_m=22.0, t_start_s=14.0, t_end_s=22.0, height_m=3.0,
+                 volume_m3=9.0, section_volumes_m3=(3.0,) * 3, lateral_m=2.3, kind="hedge")
+    with_hedge = report_to_json(build_report(trees + [hedge], 30.0))["sides"]["right"]
+    without = report_to_json(build_report(trees, 30.0))["sides"]["right"]
+    assert with_hedge["tree_count"] == without["tree_count"] == 6
+    assert with_hedge["hedge_count"] == 1 and with_hedge["hedge_length_m"] == pytest.approx(8.0)
+    assert with_hedge["mean_spacing_m"] == pytest.approx(without["mean_spacing_m"])     # the hedge is no tree step
+    assert with_hedge["tree_volume_m3"] == pytest.approx(without["tree_volume_m3"] + 9.0)
+    assert with_hedge["displacement_with_trees_m"] == pytest.approx(without["displacement_with_trees_m"] + 8.0)
+    assert any("1 hedge segment(s), 8.0 m" in n for n in with_hedge["notes"])
+    md = report_to_markdown(build_report(trees + [hedge], 30.0))
+    assert "| Perception algorithm | Tree Count | 6 | 0 |" in md and "|  | Hedge Segments | 1 | 0 |" in md
+    assert "Hedge Segments" not in report_to_markdown(build_report(trees, 30.0))
+    assert not build_report([hedge], 30.0).empty
