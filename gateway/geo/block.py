@@ -142,7 +142,8 @@ def fuse_passes(per_pass: Sequence[Sequence[PlacedTree]], row_heading_deg: float
         both = len(faces) >= 2
         sections = np.sum(face_s, axis=0) * (1.0 if both else 2.0)
         fused.append(BlockTree(
-            index=0, row=0, east_m=float(np.mean(np.array([p.east_m for p in ps]))), north_m=float(np.mean(np.array([p.north_m for p in ps]))),
+            index=0, row=0, east_m=float(np.mean(np.array([p.east_m for p in ps]))),
+            north_m=float(np.mean(np.array([p.north_m for p in ps]))),
             height_m=float(max(p.tree.height_m for p in ps)), volume_m3=float(sum(face_v)) * (1.0 if both else 2.0),
             section_volumes_m3=tuple(float(v) for v in sections),
             length_m=float(np.mean([p.tree.length_m for p in ps])), face_volumes_m3=face_v,
