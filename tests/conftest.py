@@ -6,6 +6,8 @@ import os
 
 import pytest
 
+from farm_fixtures import mosquitto, postgres, farm_db  # noqa: F401
+
 
 def _skip_or_fail(reason):
     if reason is not None:
