@@ -6,7 +6,9 @@ carries on; when the PLC itself restarted (its numbering began again) the
 records go to a new plc_run instead of being dropped as duplicates.
 Every command, login and account change, accepted or refused, is a row of
 `commands`: when, who (and in which role, from which address), what, and why
-it was refused."""
+it was refused.
+With a FarmRecorder (the farm link), each stored record and command also goes into the outbox
+in the same transaction (gateway/farmlink/)."""
 from __future__ import annotations
 
 import json
@@ -15,6 +17,8 @@ import time
 from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 
+from gateway.farmlink.outbox import Outbox
+from gateway.farmlink.recorder import FarmRecorder
 from gateway.plc.flowlog import FlowRecord, Gap
 
 SCHEMA = """
@@ -48,9 +52,11 @@ class CommandEntry:
 
 
 class Logbook:
-    def __init__(self, path: Path | str):
+    def __init__(self, path: Path | str, farm: FarmRecorder | None = None):
         self.db = sqlite3.connect(str(path))
         self.db.executescript(SCHEMA)
+        self.farm = farm
+        self.outbox = Outbox(self.db) if farm is not None else None
         row = self.db.execute("SELECT MAX(r) FROM (SELECT MAX(plc_run) AS r FROM flow_log "
                               "UNION ALL SELECT MAX(plc_run) FROM flow_gaps)").fetchone()
         self.plc_run = int(row[0] or 1)
@@ -63,13 +69,20 @@ class Logbook:
     def add(self, records: list[FlowRecord], gaps: list[Gap], received_at: float | None = None) -> None:
         at = time.time() if received_at is None else received_at
         with self.db:
-            self.db.executemany(
-                f"INSERT OR IGNORE INTO flow_log (plc_run, {', '.join(COLUMNS)}, received_at) "
-                f"VALUES (?{', ?' * len(COLUMNS)}, ?)",
-                [(self.plc_run, *astuple(r), at) for r in records])
+            before = self._last_alarms() if self.farm is not None else 0
+            insert = (f"INSERT OR IGNORE INTO flow_log (plc_run, {', '.join(COLUMNS)}, received_at) "
+                      f"VALUES (?{', ?' * len(COLUMNS)}, ?)")
+            new = [r for r in records if self.db.execute(insert, (self.plc_run, *astuple(r), at)).rowcount]
+            if self.farm is not None and self.outbox is not None and new:
+                self.farm.flow(self.outbox, self.plc_run, new, before, at)
             # a gap that grew while the reader caught up replaces its first report
             self.db.executemany("INSERT OR REPLACE INTO flow_gaps VALUES (?, ?, ?, ?)",
                                 [(self.plc_run, g.first_missing, g.last_missing, time.time()) for g in gaps])
+
+    def _last_alarms(self) -> int:
+        """The alarm word of the newest stored record, of any run (0: none yet)."""
+        row = self.db.execute("SELECT alarms FROM flow_log ORDER BY plc_run DESC, seq DESC LIMIT 1").fetchone()
+        return int(row[0] or 0) if row is not None else 0
 
     def last_seq(self) -> int:
         row = self.db.execute("SELECT MAX(seq) FROM flow_log WHERE plc_run = ?", (self.plc_run,)).fetchone()
@@ -94,11 +107,16 @@ class Logbook:
     def add_command(self, action: str, detail: object, accepted: bool, reason: str | None = None, *,
                     user: str | None = None, role: str | None = None, client: str | None = None,
                     at: float | None = None) -> None:
+        when = time.time() if at is None else at
+        text = json.dumps(detail, default=repr)
         with self.db:
-            self.db.execute("INSERT INTO commands (at, user, role, client, action, detail, accepted, reason) "
-                            "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                            (time.time() if at is None else at, user, role, client, action,
-                             json.dumps(detail, default=repr), int(accepted), reason))
+            cur = self.db.execute("INSERT INTO commands (at, user, role, client, action, detail, accepted, reason) "
+                                  "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                                  (when, user, role, client, action, text, int(accepted), reason))
+            if self.farm is not None and self.outbox is not None:
+                assert cur.lastrowid is not None       # an INSERT into a rowid table always gives one
+                self.farm.command(self.outbox, cur.lastrowid, when, user, role, client, action, json.loads(text),
+                                  accepted, reason)
 
     def commands(self, since_id: int = 0) -> list[CommandEntry]:
         rows = self.db.execute("SELECT id, at, user, role, client, action, detail, accepted, reason FROM commands "
