@@ -172,6 +172,9 @@ class Publisher:
                     now = time.monotonic()
                     if stopping:
                         break
+                    if now >= next_backlog:
+                        self._set(backlog=outbox.backlog())
+                        next_backlog = now + BACKLOG_PERIOD_S
                     if self.status_source is not None and now >= next_status:
                         self.recorder.status(outbox, self.status_source())
                         next_status = now + self.settings.status_period_s
@@ -183,9 +186,6 @@ class Publisher:
                     if now >= next_prune:
                         outbox.prune(time.time() - self.settings.keep_sent_s)
                         next_prune = now + PRUNE_PERIOD_S
-                    if now >= next_backlog:
-                        self._set(backlog=outbox.backlog())
-                        next_backlog = now + BACKLOG_PERIOD_S
                 except sqlite3.Error as exc:        # a locked or full disk: said, then tried again
                     self._set(error=f"outbox {self.path}: {exc}")
                 self._wake.wait(TICK_S)
