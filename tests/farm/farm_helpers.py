@@ -84,3 +84,45 @@ def count(dsn: str, table: str) -> int:
 def wait_count(dsn: str, table: str, n: int, timeout_s: float = 10.0) -> None:
     wait_until(lambda: count(dsn, table) >= n, timeout_s, f"{n} rows in {table}")
     time.sleep(0.3)          # and nothing more comes (a double would show here)
+
+
+# ------------------------------------------------------------ a small farm whose figures are known by hand
+T1 = 1_780_012_800.0              # 2026-05-29 00:00:00 UTC
+DAY1, DAY2 = "2026-05-29", "2026-05-30"
+LAT, LON = 46.0, 11.0
+
+
+def known_farm() -> list[tuple[str, dict]]:
+    """(topic, document) of a small farm: 2 sprayers, 2 blocks, 2 products, 2 days; see test_queries."""
+    e1, e2 = "a" * 32, "b" * 32
+    docs = [
+        # s1 on B1 with copper on day 1: cumulative 10 then 25 l -> 25 l
+        flow("s1", e1, 1, 1, 1, 4.0, 6.0, T1 + 3600, "B1", "copper"),
+        flow("s1", e1, 2, 1, 2, 10.0, 15.0, T1 + 3660, "B1", "copper"),
+        # s2 on B2 with sulphur on day 1: 5 then 10 l -> 10 l
+        flow("s2", e2, 1, 1, 1, 2.0, 3.0, T1 + 7200, "B2", "sulphur"),
+        flow("s2", e2, 2, 1, 2, 5.0, 5.0, T1 + 7260, "B2", "sulphur"),
+        # s1 on B1 with sulphur on day 2, same PLC run: 45 - 25 -> 20 l
+        flow("s1", e1, 3, 1, 3, 20.0, 25.0, T1 + 86400 + 3600, "B1", "sulphur"),
+        asapplied("s1", e1, 4, "p1", "B1", "copper", T1 + 3600, 100.0, 4.0, [
+            tree("T1", LAT, LON, 2.0, litres=2.4, l_per_m3=1.2),
+            tree("T2", LAT + 0.00005, LON, 1.0, litres=0.4, l_per_m3=0.4)]),
+        asapplied("s1", e1, 5, "p2", "B1", "sulphur", T1 + 86400 + 3600, 50.0, 4.0, [
+            tree("T1", LAT, LON, 2.0, litres=1.6, l_per_m3=0.8)]),
+        asapplied("s2", e2, 3, "p3", "B2", "sulphur", T1 + 7200, 80.0, 5.0, []),
+        treemap("s1", e1, 6, "old", "B1", T1 - 86400, [
+            tree("T1", LAT, LON, 1.5), tree("T2", LAT + 0.00005, LON, 0.8), tree("T3", LAT + 0.0001, LON, 0.5)]),
+        treemap("s1", e1, 7, "new", "B1", T1, [
+            tree("T1", LAT, LON, 2.0, row="R1", height_m=3.1, sections_m3=[0.5, 1.0, 0.5]),
+            tree("T2", LAT + 0.00005, LON, 1.0, row="R1")]),
+    ]
+    return [(f"orchard/v1/{d['sprayer']}/{d['schema'].split('.')[1].split('/')[0]}", d) for d in docs]
+
+
+def load_known_farm(dsn: str) -> None:
+    from farm.messages import Message, parse
+    from farm.store import write
+    parsed = [parse(t, json.dumps(d).encode()) for t, d in known_farm()]
+    assert all(isinstance(p, Message) for p in parsed), parsed
+    with psycopg.connect(dsn) as c:
+        write(c, parsed)          # type: ignore[arg-type]
