@@ -126,7 +126,10 @@ def css(driver, selector: str):
 def tree_fills(driver) -> dict:
     """Tree -> fill colour on the map, read in one script (the map may be redrawn between two reads)."""
     return driver.execute_script("return Object.fromEntries([...document.querySelectorAll('#map circle.tree')]"
-                                 ".map((c) => [c.dataset.tree, c.getAttribute('fill')]))")
+                                 ".map((c) => [c.dataset.tree, getComputedStyle(c).fill]))")
+
+
+RGB = {"#abd9e9": "rgb(171, 217, 233)", "#2c7bb6": "rgb(44, 123, 182)", "#bbb": "rgb(187, 187, 187)"}
 
 
 def test_the_page_needs_a_login_then_draws_the_block_and_its_trees(browser, farm_web):
@@ -146,7 +149,7 @@ def test_the_page_needs_a_login_then_draws_the_block_and_its_trees(browser, farm
     trees = {c.get_attribute("data-tree"): c for c in css(browser, "#map circle.tree")}
     assert set(trees) == {"T1", "T2"}
     # T1 got 0.8 l/m3 on day 2 (the latest pass over it), T2 0.4 l/m3 on day 1: both coloured as sprayed
-    assert trees["T1"].get_attribute("fill") == "#abd9e9" and trees["T2"].get_attribute("fill") == "#2c7bb6"
+    assert tree_fills(browser) == {"T1": RGB["#abd9e9"], "T2": RGB["#2c7bb6"]}      # as drawn, after the style sheet
     assert "0.80 l/m³" in trees["T1"].find_element("css selector", "title").get_attribute("textContent")
     # the offline base: outline, the row, a metric grid and a scale bar, all drawn from the data
     assert len(css(browser, "#map polygon.outline")) == 1
@@ -164,6 +167,6 @@ def test_the_page_needs_a_login_then_draws_the_block_and_its_trees(browser, farm
     # a date range: only day 2's pass, so T2 is unsprayed (grey) in it
     browser.execute_script(f"document.querySelector('#from').value = '{DAY2}'")
     css(browser, "#apply")[0].click()
-    wait_until(lambda: tree_fills(browser) == {"T1": "#abd9e9", "T2": "#bbb"}, what="T2 grey from day 2 on")
+    wait_until(lambda: tree_fills(browser) == {"T1": RGB["#abd9e9"], "T2": RGB["#bbb"]}, what="T2 grey from day 2 on")
     errors = [e for e in browser.get_log("browser") if e.get("source") == "javascript"]
     assert not errors, errors
