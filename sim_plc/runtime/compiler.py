@@ -30,9 +30,9 @@ from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem
 GEN_FILENAME = "<soft-plc>"
 LOOP_LIMIT = 1_000_000      # iterations of one WHILE/REPEAT (or non-constant FOR) loop in one scan
 INLINE_DEPTH = 3            # FB bodies written into their callers, at most this deep
-INLINE_STATEMENTS = 100     # ... and at most this big (statements, with the bodies they inline)
+INLINE_STATEMENTS = 60     # ... and at most this big (statements, with the bodies they inline)
 INLINE_LOOPS = 8            # ... while loops stay at most this deep (Python allows 20 nested blocks)
-LOCAL_REFS = 3             # a body keeps a variable it names this often (loops weighted) in a local
+LOCAL_REFS = 5             # a body keeps a variable it names this often a run (loops and branches weighted) in a local
 INT_TABLE_OFFSET = 32768    # _I2F[i + this]: an integer of 16 bits or fewer (INT, UINT, ...) as REAL
 FLAT_CHAIN_TERMS = 32       # a chain of this many operations is folded flat (Python nests at most 200)
 
@@ -436,12 +436,15 @@ class _Gen:
             stop = f"{hi_t} + 1" if step > 0 else f"{hi_t} - 1"
             self.emit(ind, f"for {var} in range({lo_t}, {stop}, {step}):")
             self.block(s.body, ind + 1)
-            self.safe.pop(key, None)
+            last = self.safe.pop(key, None)
             # as C's for loop: the variable ends one step past the bound, or at the start if it never ran
             ran = f"{lo_t} <= {hi_t}" if step > 0 else f"{lo_t} >= {hi_t}"
             self.span = s.span
             self.emit(ind, "else:")
-            self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {step}', vt)} if {ran} else {lo_t}")
+            past = f"{var} + {step}"
+            if not (last and isinstance(vt, Elem) and vt.lo <= last[0] + step and last[1] + step <= vt.hi):
+                past = self.wrap(past, vt)
+            self.emit(ind + 1, f"{var} = {past} if {ran} else {lo_t}")
             return
         stp = self.store(s.step, vt) if s.step is not None else "1"
         st = self.new_tmp()
@@ -810,6 +813,9 @@ class _Gen:
             mn, x, mx = codes
             if _plain(x):
                 return f"(({x} if {x} < {mx} else {mx}) if {x} > {mn} else {mn})"
+            if _plain(mn) and _plain(mx):
+                t = self.new_tmp()
+                return f"(({t} if {t} < {mx} else {mx}) if ({t} := {x}) > {mn} else {mn})"
             return f"limit({mn}, {x}, {mx})"
         if key == "SEL":
             return f"({codes[2]} if {codes[0]} else {codes[1]})"

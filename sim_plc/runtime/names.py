@@ -113,11 +113,13 @@ def collect_names(stmts, used: set, assigned: set) -> None:
 
 
 LOOP_WEIGHT = 8     # a reference inside a loop counts as this many
+BRANCH_WEIGHT = 0.5  # ... inside an IF or CASE branch as this many (the branch may not run)
 
 
-def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
-    """How often the generated code of stmts names each variable (upper case), a loop's body
-    weighted: what decides whether a body keeps a variable in a local or uses the attribute."""
+def count_refs(stmts, weight: float = 1.0, out: Counter | None = None) -> Counter:
+    """How often the generated code of stmts names each variable (upper case) per run, a loop's
+    body weighted up and a branch's down: what decides whether a body keeps a variable in a
+    local (loaded and stored once per run) or uses the attribute."""
     out = Counter() if out is None else out
 
     def expr(e, w):
@@ -142,6 +144,7 @@ def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
             for a in e.args:
                 expr(a.value, w)
 
+    branch = weight * BRANCH_WEIGHT
     for s in stmts:
         if isinstance(s, A.Assign):
             expr(s.target, weight)
@@ -151,8 +154,8 @@ def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
         elif isinstance(s, A.If):
             for c, b in s.branches:
                 expr(c, weight)
-                count_refs(b, weight, out)
-            count_refs(s.else_body or [], weight, out)
+                count_refs(b, branch, out)
+            count_refs(s.else_body or [], branch, out)
         elif isinstance(s, A.Case):
             expr(s.subject, weight)
             for cl in s.clauses:
@@ -162,8 +165,8 @@ def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
                         expr(lab.high, weight)
                     else:
                         expr(lab, weight)
-                count_refs(cl.body, weight, out)
-            count_refs(s.else_body or [], weight, out)
+                count_refs(cl.body, branch, out)
+            count_refs(s.else_body or [], branch, out)
         elif isinstance(s, (A.For, A.While, A.Repeat)):
             inner = weight * LOOP_WEIGHT
             if isinstance(s, A.For):
