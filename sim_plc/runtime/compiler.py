@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_plc.runtime import helpers
-from sim_plc.runtime.names import collect_names, count_refs, expanded_size, has_return, loop_nesting, invariant, may_overflow, real32
+from sim_plc.runtime.names import (collect_names, count_refs, expanded_size, has_return, invariant, loop_nesting,
+                                    may_overflow, real32, return_in_loop)
 from sim_plc.runtime.values import copyinto, default_value, mkarr, setf, wrap_value
 from sim_plc.st import ast as A
 from sim_plc.st.model import Model
@@ -35,6 +36,8 @@ INLINE_LOOPS = 8            # ... while loops stay at most this deep (Python all
 LOCAL_REFS = 5             # a body keeps a variable it names this often a run (loops and branches weighted) in a local
 INT_TABLE_OFFSET = 32768    # _I2F[i + this]: an integer of 16 bits or fewer (INT, UINT, ...) as REAL
 FLAT_CHAIN_TERMS = 32       # a chain of this many operations is folded flat (Python nests at most 200)
+UNROLL_TRIPS = 8            # a FOR loop of constant bounds running at most this often is written out
+UNROLL_STATEMENTS = 160     # ... when its body, written that often, stays this small (statements)
 
 
 @dataclass
@@ -56,6 +59,10 @@ class _Gen:
         self.diags: list[Diagnostic] = []
         self.libm: set[tuple[str, str, int]] = set()      # (name in the code, IEC function, bits)
         self.int_table = False                              # the code converts 16-bit integers to REAL
+        self.known: dict[str, int] = {}     # integer variables of known value here: an unrolled loop's, a constant input
+        self.truth = False                  # the expression being written is only tested for truth
+        self.ret_break = False              # RETURN leaves an inlined body's one-pass loop: a break
+        self.cmp_truth = False              # ... as seen by the comparison being written
 
     # ------------------------------------------------------------ output
     def emit(self, ind: int, text: str) -> None:
@@ -89,6 +96,8 @@ class _Gen:
                 v = (not inner) if isinstance(inner, bool) else ~inner
             else:
                 v = inner
+        elif isinstance(e, A.Name) and e.name.upper() in self.known:
+            v = self.known[e.name.upper()]
         elif isinstance(e, A.Name):
             sym = e.sym
             if isinstance(sym, EnumT):
@@ -198,6 +207,7 @@ class _Gen:
         collect_names(info.pou.body, used, assigned)
         own = {k: v for k, v in info.vars.items() if v.section != "VAR_EXTERNAL"}
         self.inline = self.pou_constants(info)
+        self.known = {}
         self.self_code, self.prefix = "self", "v_"
         self.loop_depth = self.inline_depth = 0
         self.span = info.pou.span
@@ -262,26 +272,35 @@ class _Gen:
         return out
 
     def can_inline(self, pou: PouInfo) -> bool:
-        """An FB body is written into its caller (no call) when it has no RETURN, is small with
-        the bodies it inlines in turn (so a caller's locals stay few: past 256 each costs an extra
-        instruction), and its loops and try blocks stay well inside Python's 20 nested blocks."""
+        """An FB body is written into its caller (no call) when it has no RETURN inside a loop (one
+        outside any is a break out of a one-pass loop around the body), is small with the bodies it
+        inlines in turn (so a caller's locals stay few: past 256 each costs an extra instruction),
+        and its loops and try blocks stay well inside Python's 20 nested blocks."""
         body = pou.pou.body
         return (self.inline_depth < INLINE_DEPTH and pou.kind == "FUNCTION_BLOCK"
-                and expanded_size(body) <= INLINE_STATEMENTS and not has_return(body)
-                and self.loop_depth + self.inline_depth + loop_nesting(body) <= INLINE_LOOPS)
+                and expanded_size(body) <= INLINE_STATEMENTS and not return_in_loop(body)
+                and self.loop_depth + self.inline_depth + loop_nesting(body) + has_return(body) <= INLINE_LOOPS)
 
     def inline_call(self, pou: PouInfo, inst: str, ind: int, given: dict[str, str]) -> dict[str, str]:
         """The FB's body in place, the variables it names often in locals (its elementary inputs
         given straight to them), written back to the instance at the end; returns the locals."""
-        saved = (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span)
+        saved = (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span, self.known,
+                 self.ret_break)
         alias = self.new_tmp()
         self.emit(ind, f"{alias} = {inst}")
-        self.info, self.inline, self.safe = pou, self.pou_constants(pou), {}
+        self.info, self.inline, self.safe, self.known = pou, self.pou_constants(pou), {}, {}
         self.self_code, self.prefix, self.local = alias, f"v{alias}_", set()
         self.inline_depth += 1
         body = pou.pou.body
         used, assigned = set(), set()
         collect_names(body, used, assigned)
+        for k, code in given.items():
+            # an input given a constant the body never changes is that constant throughout it
+            if k not in assigned and _CONST_CODE.fullmatch(code):
+                self.emit(ind, f"{alias}.{k} = {code}")
+                self.inline[k] = code
+                if _INT_CODE.fullmatch(code):
+                    self.known[k] = int(code)
         refs = count_refs(body)
         stores = []
         for k in sorted(used | assigned | set(given)):
@@ -300,19 +319,30 @@ class _Gen:
             self.emit(ind, f"{self.prefix}{k} = {given[k] if k in given else f'{alias}.{k}'}")
             if k in given or (k in assigned and isinstance(v.type, (Elem, EnumT))):
                 stores.append(f"{alias}.{k} = {self.prefix}{k}")
+        self.ret_break = has_return(body)
         if stores:
             self.emit(ind, "try:")
-            self.block(body, ind + 1)
+            self.inline_body(body, ind + 1)
             self.span = pou.pou.span
             self.emit(ind, "finally:")
             for line in stores:
                 self.emit(ind + 1, line)
         else:
-            self.block(body, ind)
+            self.inline_body(body, ind)
         out = {k: f"{self.prefix}{k}" for k in self.local}
         self.inline_depth -= 1
-        self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span = saved
+        (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span, self.known,
+         self.ret_break) = saved
         return out
+
+    def inline_body(self, body: list[A.Stmt], ind: int) -> None:
+        if not self.ret_break:
+            self.block(body, ind)
+            return
+        self.emit(ind, "while True:")       # one pass; a RETURN breaks out of it
+        self.block(body, ind + 1)
+        self.span = None
+        self.emit(ind + 1, "break")
 
     def block(self, stmts: list[A.Stmt], ind: int) -> None:
         """Statements in sequence. An integer variable given a value of known bounds by one of them
@@ -352,7 +382,7 @@ class _Gen:
         elif isinstance(s, A.If):
             for i, (cond, body) in enumerate(s.branches):
                 self.span = cond.span if i else s.span
-                self.emit(ind, f"{'if' if i == 0 else 'elif'} {self.ex(cond)}:")
+                self.emit(ind, f"{'if' if i == 0 else 'elif'} {self.cond(cond)}:")
                 self.block(body, ind + 1)
             if s.else_body:
                 self.emit(ind, "else:")
@@ -385,7 +415,7 @@ class _Gen:
         elif isinstance(s, A.While):
             self.loop_depth += 1
             guard = self.loop_guard(ind)
-            self.emit(ind, f"while {self.ex(s.cond)}:")
+            self.emit(ind, f"while {self.cond(s.cond)}:")
             self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
             self.loop_depth -= 1
@@ -396,10 +426,12 @@ class _Gen:
             self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
             self.span = s.cond.span
-            self.emit(ind + 1, f"if {self.ex(s.cond)}:")
+            self.emit(ind + 1, f"if {self.cond(s.cond)}:")
             self.emit(ind + 2, "break")
             self.loop_depth -= 1
         elif isinstance(s, A.Exit):
+            self.emit(ind, "break")
+        elif isinstance(s, A.Return) and self.ret_break:
             self.emit(ind, "break")
         elif isinstance(s, A.Return):
             self.emit(ind, f"return v_{self.info.key}" if self.is_function else "return")
@@ -424,6 +456,8 @@ class _Gen:
         used, assigned = set(), set()
         collect_names(s.body, used, assigned)
         step = self.const_int(s.step) if s.step is not None else 1
+        if self.unroll(s, key, var, vt, step, assigned, ind):
+            return
         bounds_fixed = (key not in assigned and step not in (None, 0) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
         if bounds_fixed:
@@ -456,6 +490,36 @@ class _Gen:
         self.block(s.body, ind + 1)
         self.span = s.span
         self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {st}', vt)}")
+
+    def unroll(self, s: A.For, key: str, var: str, vt, step, assigned: set, ind: int) -> bool:
+        """A FOR loop of constant bounds and a few runs is written out, once per value of its
+        variable, that value written in place of the variable (indexes and shifts by it fold);
+        the variable still takes each value, and the one past the end, as the loop gives it."""
+        v = self.info.vars.get(key)
+        if (step in (None, 0) or key in assigned or v is None or v.section not in ("VAR", "VAR_TEMP")
+                or not isinstance(vt, Elem) or _exits(s.body)):
+            return False
+        ends = [self.const_int(x) if (r := self.int_range(x)) is None or r[0] != r[1] else r[0] for x in (s.start, s.end)]
+        if None in ends:
+            return False
+        values = range(ends[0], ends[1] + (1 if step > 0 else -1), step)
+        if len(values) > UNROLL_TRIPS or len(values) * expanded_size(s.body) > UNROLL_STATEMENTS:
+            return False
+        old_safe, old_known = self.safe.get(key), self.known.get(key)
+        for k in values:
+            self.span = s.span
+            self.emit(ind, f"{var} = {k}")
+            self.safe[key], self.known[key] = (k, k), k
+            self.block(s.body, ind)
+        self.safe.pop(key, None)
+        self.known.pop(key, None)
+        if old_safe is not None:
+            self.safe[key] = old_safe
+        if old_known is not None:
+            self.known[key] = old_known
+        self.span = s.span
+        self.emit(ind, f"{var} = {wrap_value(values[-1] + step, vt) if values else ends[0]}")
+        return True
 
     def loop_guard(self, ind: int) -> str:
         """Unbounded loops count their iterations: a runaway loop faults instead of hanging the scan."""
@@ -558,8 +622,15 @@ class _Gen:
                     r = (min(los), min(his))
                 elif e.sym.name == "MAX":
                     r = (max(los), max(his))
-                elif len(rs) == 3:                 # MN or MX, or IN strictly between them
-                    r = (min(los[0], los[2]), max(his[0], his[2]))
+                elif len(rs) == 3:                 # MN where IN <= MN, else MIN(IN, MX)
+                    (mn, x, mx) = rs
+                    low = (min(x[0], mx[0]), min(x[1], mx[1]))
+                    if x[0] > mn[1]:
+                        r = low
+                    elif x[1] <= mn[0]:
+                        r = mn
+                    else:
+                        r = (min(mn[0], low[0]), max(mn[1], low[1]))
         if r is None:
             return None
         lo, hi = (t.lo, t.hi) if t.bits >= 32 and t is not ANY_INT else (-(1 << 31), (1 << 31) - 1)
@@ -581,6 +652,8 @@ class _Gen:
     def name_code(self, key: str, span: A.Span, sym: VarInfo | None = None) -> str:
         if key in self.inline:
             return self.inline[key]
+        if key in self.known:           # never a target: known variables are ones the code does not assign
+            return str(self.known[key])
         v = self.info.vars.get(key)
         if v is not None and v.section != "VAR_EXTERNAL":
             return f"{self.prefix}{key}" if self.is_function or key in self.local else f"{self.self_code}.{key}"
@@ -649,7 +722,26 @@ class _Gen:
             return self.wrap(code, t)
         return code
 
+    def cond(self, e: A.Expr) -> str:
+        """A condition: only its truth counts, so a REAL comparison's numpy bool_ may stay one."""
+        self.truth = True
+        try:
+            return self.ex(e)
+        finally:
+            self.truth = False
+
     def ex(self, e: A.Expr) -> str:
+        truth = self.truth
+        # AND, OR and NOT of BOOLs test their operands for truth alone; any other operator wants values
+        self.truth = truth and ((isinstance(e, A.Binary) and e.op in ("AND", "&", "OR") or
+                                 isinstance(e, A.Unary) and e.op == "NOT") and e.rtype is ELEMENTARY["BOOL"])
+        self.cmp_truth = truth
+        try:
+            return self.ex_value(e)
+        finally:
+            self.truth = truth
+
+    def ex_value(self, e: A.Expr) -> str:
         if isinstance(e, A.Literal):
             return self.literal(e)
         if isinstance(e, A.Binary) and self.in_double(e):
@@ -731,6 +823,7 @@ class _Gen:
         return f"fold_add(({', '.join(parts)},))"
 
     def binary(self, e: A.Binary) -> str:
+        truth = self.cmp_truth      # read before the operands' code is written (which sets it anew)
         op = e.op
         if op in ("+", "-", "*") and (flat := self.flat_chain(e, self.ex)) is not None:
             return flat
@@ -745,10 +838,12 @@ class _Gen:
             if real32(lt) and (self.in_double(e.left) or self.in_double(e.right)):
                 lit = _f32_exact_literal(e.right)
                 if lit is not None and not self.in_double(e.left):
-                    return f"(not not ({a} {pyop} {self.const_name(lit, 'f32')}))"
+                    c = f"({a} {pyop} {self.const_name(lit, 'f32')})"
+                    return c if truth else f"(not not {c})"
                 return f"({self.exd(e.left)} {pyop} {self.exd(e.right)})"
             if cat == "REAL" and isinstance(lt, Elem) and lt.bits == 32:
-                return f"(not not ({a} {pyop} {b}))"     # numpy's bool_ -> a Python bool
+                c = f"({a} {pyop} {b})"
+                return c if truth else f"(not not {c})"     # numpy's bool_ -> a Python bool
             return f"({a} {pyop} {b})"
         if op in ("AND", "&", "OR", "XOR"):
             if lt is ELEMENTARY["BOOL"]:
@@ -840,7 +935,11 @@ class _Gen:
         if key == "CONCAT":
             return f"({' + '.join(codes)})"
         src, dst = key.split("_TO_", 1)
-        return self.convert(codes[0], ELEMENTARY[src], ELEMENTARY[dst])
+        s, d = ELEMENTARY[src], ELEMENTARY[dst]
+        if s.category in ("INT", "BIT") and d.category == "REAL" and (c := self.const_int(vals[0])) is not None \
+                and s.lo <= c <= s.hi and abs(c) < 1 << 53:    # a constant (an unrolled loop's index) as REAL
+            return self.const_name(float(np.float32(c)), "f32") if d.bits == 32 else repr(float(c))
+        return self.convert(codes[0], s, d)
 
     def convert(self, c: str, s: Elem, d: Elem) -> str:
         sc, dc = s.category, d.category
@@ -888,6 +987,8 @@ class _Gen:
         return c
 
 
+_INT_CODE = re.compile(r"-?[0-9]+")
+_CONST_CODE = re.compile(r"-?[0-9]+|_K[0-9]+|True|False")      # code of a constant: an integer, a REAL's name, a BOOL
 _PLAIN = re.compile(r"[A-Za-z_][A-Za-z_0-9.]*|-?[0-9.]+(e-?[0-9]+)?")
 
 
@@ -895,6 +996,18 @@ def _plain(code: str) -> bool:
     """A name, attribute chain or number: cheap and free of side effects, so it may be
     written twice in the generated code."""
     return _PLAIN.fullmatch(code) is not None
+
+
+def _exits(stmts) -> bool:
+    """True when an EXIT in stmts leaves their loop (not one nested inside them)."""
+    for s in stmts:
+        if isinstance(s, A.Exit):
+            return True
+        if isinstance(s, (A.If, A.Case)):
+            if any(_exits(b) for b in ([b for _, b in s.branches] + [s.else_body or []] if isinstance(s, A.If)
+                                       else [cl.body for cl in s.clauses] + [s.else_body or []])):
+                return True
+    return False
 
 
 def _f32_exact_literal(e: A.Expr) -> float | None:

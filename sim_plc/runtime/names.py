@@ -203,6 +203,17 @@ def has_return(stmts) -> bool:
     return any(isinstance(s, A.Return) or any(has_return(b) for b in _children(s)) for s in stmts)
 
 
+def return_in_loop(stmts, in_loop: bool = False) -> bool:
+    """True when a RETURN in stmts lies inside one of their loops."""
+    for s in stmts:
+        if isinstance(s, A.Return) and in_loop:
+            return True
+        loop = in_loop or isinstance(s, (A.For, A.While, A.Repeat))
+        if any(return_in_loop(b, loop) for b in _children(s)):
+            return True
+    return False
+
+
 def loop_nesting(stmts) -> int:
     """The deepest nesting of loops in stmts (0: none)."""
     return max((int(isinstance(s, (A.For, A.While, A.Repeat))) + max((loop_nesting(b) for b in _children(s)), default=0)

@@ -257,3 +257,77 @@ def test_standard_function_blocks(openplc):
                 p.out(f"o_{inst}_{o.lower()}", t if o == "CV" else "BOOL", f"{inst}.{o}")
     domains = {"pv": lambda rng: rng.randint(-3, 12)}
     assert_equal(run(openplc, p, 3000, seed=6, domains=domains, p_change=0.08))
+
+
+# ------------------------------------------------------------------ what the compiler writes out
+UNROLL_FB = """
+FUNCTION_BLOCK FB_Unroll
+  VAR_INPUT
+    n : INT;
+    gain : REAL;
+    go : BOOL;
+    v : INT;
+  END_VAR
+  VAR_OUTPUT
+    acc : DINT;
+    bits : WORD;
+    r : REAL;
+    k_after : INT;
+    j_after : INT;
+    hit : INT;
+  END_VAR
+  VAR
+    k : INT;
+    j : INT;
+    arr : ARRAY[1..5] OF REAL;
+  END_VAR
+  IF NOT go THEN
+    hit := -1;
+    RETURN;
+  END_IF;
+  acc := 0;
+  bits := 0;
+  FOR k := 1 TO LIMIT(1, n, 5) DO
+    bits := bits OR SHL(WORD#1, k - 1);
+    arr[k] := INT_TO_REAL(k) * gain + INT_TO_REAL(v) * 0.1;
+    FOR j := 3 TO 1 BY -1 DO
+      acc := acc + INT_TO_DINT(k * j + v);
+    END_FOR;
+  END_FOR;
+  k_after := k;
+  j_after := j;
+  hit := 0;
+  FOR k := 5 TO 1 BY -2 DO
+    IF arr[k] > 2.0 THEN
+      hit := k;
+      EXIT;
+    END_IF;
+  END_FOR;
+  IF v > 100 THEN
+    RETURN;
+  END_IF;
+  r := arr[1] + arr[2] * 0.1 + arr[5];
+END_FUNCTION_BLOCK
+"""
+
+
+def test_loops_written_out_constant_inputs_and_returns_in_inlined_blocks(openplc):
+    """FOR loops of constant bounds (a LIMIT of a constant input) written out, nested, and one
+    with an EXIT kept; inputs given constants, BOOL ones that drop a branch; RETURN in a block
+    written into its caller; and the same block with inputs that vary, which stays general."""
+    p = Prog("unroll")
+    v, nv, g = p.inp("v", "INT"), p.inp("nv", "INT"), p.inp("g", "REAL")
+    e = p.inp("e", "BOOL")
+    for inst, args in [("u_const", f"n := 4, gain := 0.5, go := TRUE, v := {v}"),
+                       ("u_off", f"n := 3, gain := 1.5, go := FALSE, v := {v}"),
+                       ("u_var", f"n := {nv}, gain := {g}, go := {e}, v := {v}")]:
+        p.locals.append(f"{inst} : FB_Unroll;")
+        p.body.append(f"{inst}({args});")
+        for o, t in [("acc", "DINT"), ("bits", "WORD"), ("r", "REAL"), ("k_after", "INT"), ("j_after", "INT"),
+                     ("hit", "INT")]:
+            p.out(f"o_{inst}_{o}", t, f"{inst}.{o}")
+    domains = {"nv": lambda rng: rng.randint(-3, 8), "g": _real_in(-10.0, 10.0),
+               "v": lambda rng: rng.choice([rng.randint(-300, 300), rng.randint(-32768, 32767)])}
+    rng = random.Random(7)
+    events = random_trace(rng, p.inputs, 400, 0.3, domains)
+    assert_equal(compare(openplc, UNROLL_FB + p.text(), events, 400, "unroll.st"))
