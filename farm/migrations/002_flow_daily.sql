@@ -29,38 +29,41 @@ CREATE INDEX flow_daily_day ON flow_daily (day);
 
 CREATE FUNCTION flow_daily_add() RETURNS trigger LANGUAGE plpgsql AS $$
 BEGIN
+  -- no joins on the record key (the planner cannot size a transition table and would nest loops):
+  -- a new record shows up twice in `span` (from new_rows and from flow), an old one once; and the
+  -- rollup's change is the sum of litres now minus the sum of litres before, per group
   WITH runs AS (
     SELECT sprayer, epoch, plc_run, min(seq) AS lo, max(seq) AS hi FROM new_rows GROUP BY 1, 2, 3
-  ), bounds AS (
+  ), bounds AS MATERIALIZED (
     SELECT r.sprayer, r.epoch, r.plc_run,
            coalesce((SELECT max(f.seq) FROM flow f WHERE f.sprayer = r.sprayer AND f.epoch = r.epoch
                        AND f.plc_run = r.plc_run AND f.seq < r.lo), r.lo) AS lo,
            coalesce((SELECT min(f.seq) FROM flow f WHERE f.sprayer = r.sprayer AND f.epoch = r.epoch
                        AND f.plc_run = r.plc_run AND f.seq > r.hi), r.hi) AS hi
     FROM runs r
-  ), span AS (
-    SELECT f.sprayer, f.epoch, f.plc_run, f.seq, f.at, f.block, f.product, f.left_l + f.right_l AS total,
-           n.seq IS NOT NULL AS is_new
-    FROM bounds b
-    JOIN flow f ON f.sprayer = b.sprayer AND f.epoch = b.epoch AND f.plc_run = b.plc_run
-                AND f.seq BETWEEN b.lo AND b.hi
-    LEFT JOIN new_rows n ON n.sprayer = f.sprayer AND n.epoch = f.epoch AND n.plc_run = f.plc_run
-                        AND n.seq = f.seq
-  ), now_ AS (
-    SELECT s.*, total - coalesce(lag(total) OVER (PARTITION BY sprayer, epoch, plc_run ORDER BY seq), 0) AS litres
-    FROM span s
-  ), before AS (         -- the first old record of a span has no predecessor in it either: its delta is 0
-    SELECT sprayer, epoch, plc_run, seq,
-           total - coalesce(lag(total) OVER (PARTITION BY sprayer, epoch, plc_run ORDER BY seq), 0) AS litres
-    FROM span WHERE NOT is_new
+  ), span AS MATERIALIZED (
+    SELECT sprayer, epoch, plc_run, seq, min(at) AS at, min(block) AS block, min(product) AS product,
+           min(total) AS total, count(*) > 1 AS is_new
+    FROM (SELECT sprayer, epoch, plc_run, seq, at, block, product, left_l + right_l AS total FROM new_rows
+          UNION ALL
+          SELECT f.sprayer, f.epoch, f.plc_run, f.seq, f.at, f.block, f.product, f.left_l + f.right_l
+          FROM bounds b
+          JOIN flow f ON f.sprayer = b.sprayer AND f.epoch = b.epoch AND f.plc_run = b.plc_run
+                      AND f.seq BETWEEN b.lo AND b.hi) u
+    GROUP BY sprayer, epoch, plc_run, seq
   ), delta AS (
-    SELECT n.block, n.product, (to_timestamp(n.at) AT TIME ZONE 'UTC')::date AS day, n.sprayer,
-           n.litres - coalesce(b.litres, 0) AS litres, n.is_new::int AS records
-    FROM now_ n LEFT JOIN before b USING (sprayer, epoch, plc_run, seq)
+    SELECT block, product, at, sprayer, is_new::int AS records,
+           total - coalesce(lag(total) OVER (PARTITION BY sprayer, epoch, plc_run ORDER BY seq), 0) AS litres
+    FROM span
+    UNION ALL              -- minus the old records' litres as they were (the span's first old one cancels out)
+    SELECT block, product, at, sprayer, 0,
+           -(total - coalesce(lag(total) OVER (PARTITION BY sprayer, epoch, plc_run ORDER BY seq), 0))
+    FROM span WHERE NOT is_new
   )
   INSERT INTO flow_daily AS d (block, product, day, sprayer, litres, records)
-  SELECT block, product, day, sprayer, sum(litres), sum(records) FROM delta
-  GROUP BY block, product, day, sprayer
+  SELECT block, product, (to_timestamp(at) AT TIME ZONE 'UTC')::date, sprayer, sum(litres), sum(records)
+  FROM delta
+  GROUP BY block, product, (to_timestamp(at) AT TIME ZONE 'UTC')::date, sprayer
   HAVING sum(records) > 0 OR sum(litres) <> 0
   ON CONFLICT ON CONSTRAINT flow_daily_key
   DO UPDATE SET litres = d.litres + excluded.litres, records = d.records + excluded.records;
