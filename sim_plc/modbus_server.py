@@ -30,10 +30,9 @@ import asyncio
 import struct
 import threading
 
-from pymodbus.constants import ExcCodes, ModbusStatus
+from pymodbus.constants import ExcCodes
 from pymodbus.pdu import ExceptionResponse
-from pymodbus.pdu.bit_message import (ReadCoilsRequest, ReadDiscreteInputsRequest, WriteMultipleCoilsRequest,
-                                      WriteSingleCoilRequest)
+from pymodbus.pdu.bit_message import ReadCoilsRequest, ReadDiscreteInputsRequest, WriteMultipleCoilsRequest
 from pymodbus.pdu.register_message import ReadHoldingRegistersRequest, ReadInputRegistersRequest
 from pymodbus.pdu.utils import unpack_bitstring
 from pymodbus.server import ModbusTcpServer
@@ -178,7 +177,7 @@ class _QuantityChecked:
     function_code: int
     count: int
 
-    def decode(self, data: bytes) -> None:
+    def x_decode(self, data: bytes) -> None:
         self.address, self.count = struct.unpack(">HH", data[:4])
 
     async def datastore_update(self, context, device_id):
@@ -204,26 +203,14 @@ class _ReadInputs(_QuantityChecked, ReadInputRegistersRequest):
 
 
 class _WriteCoils(_QuantityChecked, WriteMultipleCoilsRequest):
-    def decode(self, data: bytes) -> None:
+    def x_decode(self, data: bytes) -> None:
         self.address, self.count, self.byte_count = struct.unpack(">HHB", data[:5])
         self.data_byte_count = len(data) - 5
         self.bits = unpack_bitstring(data[5:5 + self.byte_count])[:self.count]
 
 
-class _WriteCoil(WriteSingleCoilRequest):
-    """FC 5 takes 0000 (OFF) or FF00 (ON) only; pymodbus reads any non-zero value as ON."""
-
-    def decode(self, data: bytes) -> None:
-        self.address, self.value = struct.unpack(">HH", data[:4])
-        self.bits = [self.value == ModbusStatus.ON]
-
-    async def datastore_update(self, context, device_id):
-        if self.value not in (ModbusStatus.OFF, ModbusStatus.ON):
-            return ExceptionResponse(self.function_code, ExcCodes.ILLEGAL_VALUE)
-        return await super().datastore_update(context, device_id)
-
-
-_SPEC_REQUESTS = [_ReadCoils, _ReadDiscreteInputs, _ReadHolding, _ReadInputs, _WriteCoil, _WriteCoils]
+# FC 5 with a value other than 0000/FF00 is refused (exception 3) by pymodbus itself since 3.16.3.
+_SPEC_REQUESTS = [_ReadCoils, _ReadDiscreteInputs, _ReadHolding, _ReadInputs, _WriteCoils]
 
 
 def _refuse_other_functions(sending: bool, pdu):
