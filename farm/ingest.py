@@ -18,7 +18,6 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
-from urllib.parse import urlsplit
 
 import paho.mqtt.client as mqtt
 import psycopg
@@ -27,6 +26,7 @@ from paho.mqtt.properties import Properties
 
 from farm import store
 from farm.messages import SUBSCRIPTION, Message, Rejected, parse
+from gateway.farmlink.broker import log_in, parse_broker, password
 
 log = logging.getLogger("farm.ingest")
 
@@ -38,17 +38,7 @@ SESSION_NEVER_EXPIRES = 0xFFFFFFFF
 DB_RETRY_S = 1.0
 LOCK_KEY = 0x696E6773          # "ings": pg_try_advisory_lock, one ingest per database
 DEFAULT_CLIENT_ID = "farm-ingest"
-
-
-def broker_address(url: str) -> tuple[str, int]:
-    """(host, port) of mqtt://HOST[:PORT]; ValueError naming what is wrong."""
-    parts = urlsplit(url)
-    if parts.scheme != "mqtt" or not parts.hostname:
-        raise ValueError(f"broker {url!r}: expected mqtt://HOST[:PORT]")
-    try:
-        return parts.hostname, parts.port or 1883
-    except ValueError as exc:
-        raise ValueError(f"broker {url!r}: {exc}") from None
+PASSWORD_ENV = "FARM_MQTT_PASSWORD"
 
 
 @dataclass
@@ -63,8 +53,13 @@ class _Received:
 class Ingest:
     """Run with run(stop_event) in the calling thread, or start()/stop() (a thread), or `with`."""
 
-    def __init__(self, broker_url: str, dsn: str, client_id: str = DEFAULT_CLIENT_ID):
-        self.host, self.port = broker_address(broker_url)
+    def __init__(self, broker_url: str, dsn: str, client_id: str = DEFAULT_CLIENT_ID,
+                 ca_file: str | None = None):
+        """broker_url: mqtt://[NAME@]HOST[:PORT] or mqtts://...; NAME's password from $FARM_MQTT_PASSWORD."""
+        self.broker = parse_broker(broker_url, "--broker")
+        self.host, self.port = self.broker.host, self.broker.port
+        self.ca_file = ca_file
+        password(self.broker, PASSWORD_ENV, ca_file)        # a missing password fails here, not in the thread
         self.dsn = dsn
         self.client_id = client_id
         self.counts: Counter[str] = Counter()
@@ -146,6 +141,7 @@ class Ingest:
         client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=self.client_id,
                              protocol=mqtt.MQTTv5, manual_ack=True)
         client.reconnect_delay_set(1, 2)
+        log_in(client, self.broker, PASSWORD_ENV, self.ca_file)
 
         def on_connect(c: mqtt.Client, _u: object, _f: object, reason: object, _p: object) -> None:
             if getattr(reason, "is_failure", False):

@@ -174,19 +174,28 @@ class Mosquitto(_Server):
 
     what = "mosquitto"
 
-    def __init__(self, port: int | None = None, max_queued_messages: int = 1_000_000, binary: str = MOSQUITTO_BIN) -> None:
+    def __init__(self, port: int | None = None, max_queued_messages: int = 1_000_000, binary: str = MOSQUITTO_BIN,
+                 users: Mapping[str, str] | None = None, tls: tuple[Path, Path] | None = None) -> None:
+        """users: name -> password, and then no anonymous client; tls: (cert, key) PEM files,
+        and then the listener speaks TLS only (mqtts://)."""
         if not os.access(binary, os.X_OK):
             raise ServiceUnavailable(f"mosquitto not found at {binary} (Debian package 'mosquitto')")
         super().__init__(_service_user("mosquitto"), "farm-mosquitto-")
         self.binary = binary
         self.host = HOST
         self.port = port or free_port()
+        self.tls = tls is not None
         self.config = self.dir / "mosquitto.conf"
+        access = "allow_anonymous true\n"
+        if users:
+            access = f"allow_anonymous false\npassword_file {self._password_file(users)}\n"
+        if tls is not None:
+            access += "".join(f"{k} {self._readable_copy(Path(v))}\n" for k, v in zip(("certfile", "keyfile"), tls))
         # The default queue limit (1000 per client) would drop QoS 1 messages silently for a
         # subscriber that is away for a while: here nothing may be lost.
         self.config.write_text(
             f"listener {self.port} {HOST}\n"
-            "allow_anonymous true\n"
+            f"{access}"
             "persistence true\n"
             f"persistence_location {self.dir}/\n"
             f"max_queued_messages {max_queued_messages}\n"
@@ -195,9 +204,33 @@ class Mosquitto(_Server):
             "log_type error\nlog_type warning\nlog_type notice\n"
             "connection_messages false\n")
 
+    def _readable_copy(self, src: Path) -> Path:
+        """A copy in the broker's own dir: it may run as another user who cannot read the original."""
+        dst = self.dir / src.name
+        shutil.copyfile(src, dst)
+        if self.user is not None:
+            os.chown(dst, self.user.pw_uid, self.user.pw_gid)
+        os.chmod(dst, 0o600)
+        return dst
+
+    def _password_file(self, users: Mapping[str, str]) -> Path:
+        tool = Path(self.binary).with_name("mosquitto_passwd")
+        if not tool.exists():
+            tool = Path("/usr/bin/mosquitto_passwd")
+        path = self.dir / "passwd"
+        for i, (name, password) in enumerate(users.items()):
+            done = subprocess.run([str(tool), *(["-c"] if i == 0 else []), "-b", str(path), name, password],
+                                  capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                raise ServiceFailed(f"mosquitto_passwd for {name!r}: {done.stderr.strip() or done.returncode}")
+        if self.user is not None:
+            os.chown(path, self.user.pw_uid, self.user.pw_gid)
+        os.chmod(path, 0o600)
+        return path
+
     @property
     def url(self) -> str:
-        return f"mqtt://{self.host}:{self.port}"
+        return f"{'mqtts' if self.tls else 'mqtt'}://{self.host}:{self.port}"
 
     def start(self, timeout_s: float = 10.0) -> None:
         if self.pid is not None:

@@ -13,7 +13,7 @@ from farm.services import Mosquitto, Postgres, ServiceUnavailable
 _db_numbers = count(1)
 
 
-def _unavailable(e: ServiceUnavailable) -> None:
+def service_unavailable(e: ServiceUnavailable) -> None:
     if os.environ.get("FARM_SERVICES_REQUIRED") == "1":
         pytest.fail(f"FARM_SERVICES_REQUIRED=1 but {e}")
     pytest.skip(str(e))
@@ -24,7 +24,7 @@ def mosquitto() -> Iterator[Mosquitto]:
     try:
         broker = Mosquitto()
     except ServiceUnavailable as e:
-        _unavailable(e)
+        service_unavailable(e)
     with broker:
         yield broker
 
@@ -34,7 +34,7 @@ def postgres() -> Iterator[Postgres]:
     try:
         cluster = Postgres()
     except ServiceUnavailable as e:
-        _unavailable(e)
+        service_unavailable(e)
     with cluster:
         yield cluster
 
@@ -44,5 +44,5 @@ def farm_db(postgres: Postgres) -> str:
     try:
         return postgres.create_database(f"farm_test_{next(_db_numbers)}")
     except ServiceUnavailable as e:
-        _unavailable(e)
+        service_unavailable(e)
         raise

@@ -1,7 +1,7 @@
 """`sprayer farm migrate|ingest|serve`: the farm server (farm/).
 
     sprayer farm migrate --db DSN                      apply farm/migrations/*.sql not yet applied
-    sprayer farm ingest --broker mqtt://HOST:PORT --db DSN [--client-id ID]
+    sprayer farm ingest --broker mqtt[s]://[NAME@]HOST[:PORT] --db DSN [--client-id ID] [--ca PEM]
                                                        store what the sprayers publish (runs until Ctrl-C)
     sprayer farm serve --db DSN --accounts FILE [--port N] [--bind ADDR --expose ...]
                                                        the JSON API and the map page, behind the HMI's login
@@ -43,7 +43,7 @@ def _ingest(args) -> int:
     from farm.ingest import Ingest
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stdout)
     try:
-        ingest = Ingest(args.broker, args.db, client_id=args.client_id)
+        ingest = Ingest(args.broker, args.db, client_id=args.client_id, ca_file=args.ca)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -107,7 +107,9 @@ def register(subparsers) -> None:
     m.add_argument("--db", required=True, metavar="DSN", help="PostgreSQL (with PostGIS) connection string")
     m.set_defaults(func=_migrate)
     i = sub.add_parser("ingest", help="subscribe to orchard/v1/+/+ and store what arrives")
-    i.add_argument("--broker", required=True, metavar="mqtt://HOST:PORT")
+    i.add_argument("--broker", required=True, metavar="mqtt[s]://[NAME@]HOST[:PORT]",
+                   help="the farm's broker; NAME's password from $FARM_MQTT_PASSWORD; mqtts:// is TLS")
+    i.add_argument("--ca", default=None, metavar="PEM", help="the CA (or self-signed certificate) of an mqtts:// broker")
     i.add_argument("--db", required=True, metavar="DSN")
     i.add_argument("--client-id", default="farm-ingest",
                    help="the MQTT client id: the broker keeps this session's messages while the ingest is down")

@@ -9,7 +9,7 @@ import uuid
 import paho.mqtt.client as mqtt
 import psycopg
 
-from farm.ingest import broker_address
+from gateway.farmlink.broker import parse_broker
 from waiting import wait_until
 
 DAY0 = 1_780_000_000.0            # 2026-05-28 20:26:40 UTC
@@ -57,9 +57,9 @@ class Publisher:
     """One gateway's MQTT client: publish() returns once the broker acknowledged (QoS 1)."""
 
     def __init__(self, url: str, client_id: str = "test-gateway"):
-        host, port = broker_address(url)
+        broker = parse_broker(url)
         self.client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=client_id)
-        self.client.connect(host, port)
+        self.client.connect(broker.host, broker.port)
         self.client.loop_start()
 
     def publish(self, doc: dict | bytes, topic: str | None = None) -> None:

@@ -146,3 +146,33 @@ def test_an_ingest_killed_and_restarted_stores_what_the_broker_kept(mosquitto, d
     assert count(db, "flow") == 600
     assert rollup(db) == {("B1", "copper", "s4"): 900.0}            # 600 x 1.5 l, cumulative
     assert "stopped:" in log_path.read_text()
+
+
+def test_the_ingest_logs_in_over_tls_and_a_missing_password_is_refused_before_connecting(db, tmp_path, monkeypatch):
+    from farm.services import Mosquitto, ServiceUnavailable
+    from farm_fixtures import service_unavailable
+    from gateway.tls import self_signed
+    cert, key = self_signed(tmp_path / "tls", ["127.0.0.1"])
+    try:
+        broker = Mosquitto(users={"ingest": "i-secret", "s1": "s-secret"}, tls=(cert, key))
+    except ServiceUnavailable as e:
+        service_unavailable(e)
+    url = f"mqtts://ingest@127.0.0.1:{broker.port}"
+    with pytest.raises(ValueError, match=r"needs its password in \$FARM_MQTT_PASSWORD"):
+        Ingest(url, db)
+    monkeypatch.setenv("FARM_MQTT_PASSWORD", "i-secret")
+    with broker, Ingest(url, db, ca_file=str(cert)):
+        import paho.mqtt.client as mqtt
+        pub = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id="s1-gateway")
+        pub.username_pw_set("s1", "s-secret")
+        pub.tls_set(ca_certs=str(cert))
+        pub.connect("127.0.0.1", broker.port)
+        pub.loop_start()
+        epoch = new_epoch()
+        import json
+        for i in range(1, 4):
+            pub.publish("orchard/v1/s1/flow", json.dumps(flow("s1", epoch, i, 1, i, 1.0 * i, 0.0, DAY0 + i)),
+                        qos=1).wait_for_publish(5)
+        wait_count(db, "flow", 3)
+        pub.disconnect()
+        pub.loop_stop()
