@@ -175,9 +175,10 @@ class Mosquitto(_Server):
     what = "mosquitto"
 
     def __init__(self, port: int | None = None, max_queued_messages: int = 1_000_000, binary: str = MOSQUITTO_BIN,
-                 users: Mapping[str, str] | None = None, tls: tuple[Path, Path] | None = None) -> None:
+                 users: Mapping[str, str] | None = None, tls: tuple[Path, Path] | None = None,
+                 acl: Path | None = None) -> None:
         """users: name -> password, and then no anonymous client; tls: (cert, key) PEM files,
-        and then the listener speaks TLS only (mqtts://)."""
+        and then the listener speaks TLS only (mqtts://); acl: a mosquitto acl_file."""
         if not os.access(binary, os.X_OK):
             raise ServiceUnavailable(f"mosquitto not found at {binary} (Debian package 'mosquitto')")
         super().__init__(_service_user("mosquitto"), "farm-mosquitto-")
@@ -191,6 +192,8 @@ class Mosquitto(_Server):
             access = f"allow_anonymous false\npassword_file {self._password_file(users)}\n"
         if tls is not None:
             access += "".join(f"{k} {self._readable_copy(Path(v))}\n" for k, v in zip(("certfile", "keyfile"), tls))
+        if acl is not None:
+            access += f"acl_file {self._readable_copy(Path(acl))}\n"
         # The default queue limit (1000 per client) would drop QoS 1 messages silently for a
         # subscriber that is away for a while: here nothing may be lost.
         self.config.write_text(
