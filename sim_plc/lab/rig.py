@@ -101,9 +101,10 @@ class LabRig:
         self.tick_s = float(plc.tick_s)
         self._ports: dict[str, tuple] = {}
         n = params.sections
-        self._outs = [_port(plc, f"do_sec_{side}_{k}")[0] for side in SIDES for k in range(1, n + 1)]
-        self._main = _port(plc, "do_main_valve")[0]
-        self._shuts = [_port(plc, f"do_pwm_{side}_{k}")[0] for side in SIDES for k in range(1, n + 1)]
+        # the outputs the plant takes, read in one call per scan: sections, main valve, PWM solenoids
+        self._read_outs = plc.reader([f"{INSTANCE}.do_sec_{side}_{k}" for side in SIDES for k in range(1, n + 1)]
+                                     + [f"{INSTANCE}.do_main_valve"]
+                                     + [f"{INSTANCE}.do_pwm_{side}_{k}" for side in SIDES for k in range(1, n + 1)])
         names = ("optical_left", "optical_right", "height_left", "height_right", "pressure", "flow")
         self._ins = [(_port(plc, f"ai_{nm}")[1], nm) for nm in names]
         self._last_in: list = [None] * len(names)
@@ -208,7 +209,8 @@ class LabRig:
         """Up to max_ticks PLC scans, the plant sub-stepped in between; stops once the
         nozzles are past end_x (and, if asked, the spray has stopped and the valves shut)."""
         plant, plc = self.plant, self.plc
-        outs, main, ins, set_speed, shuts = self._outs, self._main, self._ins, self._set_speed, self._shuts
+        read_outs, ins, set_speed = self._read_outs, self._ins, self._set_speed
+        n_cmd = 2 * self.params.sections
         sub = self._substeps
         gnss_every = max(1, round(self.params.gnss_period_s / self.tick_s))
         detail = record is not None and "optical_left" in record
@@ -218,9 +220,8 @@ class LabRig:
         if record is not None:
             rt, rx, rl, rr, litres = record["t"], record["x"], record["left"], record["right"], record["litres"]
         for _ in range(max_ticks):
-            cmds = [bool(g()) for g in outs]
-            mv = bool(main())
-            shut = [bool(g()) for g in shuts]
+            outs = read_outs()
+            cmds, mv, shut = outs[:n_cmd], outs[n_cmd], outs[n_cmd + 1:]
             for _ in range(sub):
                 inp = plant.step(cmds, mv, shut)
                 if record is not None:

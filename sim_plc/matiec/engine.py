@@ -283,6 +283,20 @@ class MatiecPLC:
             cell.value = coerce(value, t)
         return get, set_
 
+    def reader(self, refs: list[str]):
+        """One callable giving the values of refs (a list, as their getters give them)."""
+        ns, items = {}, []
+        for i, r in enumerate(refs):
+            lv = self._located_var(r)
+            if lv is None:
+                ns[f"k{i}"] = self._constant(r)
+                items.append(f"k{i}")
+            else:
+                ns[f"c{i}"] = C_TYPES[lv.iec_type].from_address(self.ref.pointer(lv.address))
+                items.append(f"bool(c{i}.value)" if lv.iec_type == "BOOL" else f"c{i}.value")
+        exec(compile(f"def read():\n    return [{', '.join(items)}]\n", "<matiec-reader>", "exec"), ns)
+        return ns["read"]
+
     def get(self, ref: str):
         return self.accessor(ref)[0]()
 

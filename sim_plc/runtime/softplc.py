@@ -267,6 +267,29 @@ class SoftPLC:
         b = self._binding(ref)
         return b.get, b.set
 
+    def reader(self, refs: list[str]):
+        """One callable giving the values of refs (a list, as their getters give them): a rig
+        reading many outputs every scan pays one call instead of a getter's chain each."""
+        getters, items, heads = [], [], {}
+        for r in refs:
+            b = self._binding(r)                  # refuses what accessor refuses
+            parts = [] if r.startswith("%") else _split_path(r)
+            if (len(parts) == 2 and all(isinstance(x, str) for x in parts) and parts[0].upper() in self.instances
+                    and isinstance(b.type, Elem)):
+                p = heads.setdefault(parts[0].upper(), f"p{len(heads)}")
+                code = f"{p}.{parts[1].upper()}"
+                items.append(f"float({code})" if b.type.category == "REAL" else code)
+            else:
+                items.append(f"_g{len(getters)}()")
+                getters.append(b.get)
+        # the instances are looked up at each call: a restart rebuilds them
+        lines = ["def read():", "    d = plc.instances"]
+        lines += [f"    {p} = d[{h!r}]" for h, p in heads.items()]
+        lines.append(f"    return [{', '.join(items)}]")
+        ns = {"plc": self, **{f"_g{i}": g for i, g in enumerate(getters)}}
+        exec(compile("\n".join(lines) + "\n", "<soft-plc-reader>", "exec"), ns)
+        return ns["read"]
+
     def get(self, ref: str):
         v = self._binding(ref).get()
         return v
