@@ -11,6 +11,7 @@ the ST statement it came from so that a run-time fault names file:line:col.
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_plc.runtime import helpers
+from sim_plc.runtime.fold import Folder
 from sim_plc.runtime.names import (collect_names, count_refs, expanded_size, has_return, invariant, loop_nesting,
                                     may_overflow, real32, return_in_loop)
 from sim_plc.runtime.values import copyinto, default_value, mkarr, setf, wrap_value
@@ -63,6 +65,9 @@ class _Gen:
         self.truth = False                  # the expression being written is only tested for truth
         self.ret_break = False              # RETURN leaves an inlined body's one-pass loop: a break
         self.cmp_truth = False              # ... as seen by the comparison being written
+        self.const_values: dict[str, object] = {"_F32_1": np.float32(1.0), "_I2F": _int_table()}
+        self.folder = Folder(self.const_values)
+        self.ex_depth = 0                   # expressions being written inside one another
 
     # ------------------------------------------------------------ output
     def emit(self, ind: int, text: str) -> None:
@@ -76,8 +81,22 @@ class _Gen:
     def const_name(self, value, kind: str) -> str:
         key = (kind, repr(value))
         if key not in self.consts:
-            self.consts[key] = f"_K{len(self.consts)}"
+            name = self.consts[key] = f"_K{len(self.consts)}"
+            self.const_values[name] = np.float32(value) if kind == "f32" else value
         return self.consts[key]
+
+    def folded_code(self, v) -> str | None:
+        """The code of a folded constant's value, of the type the scan would compute (None: none)."""
+        t = type(v)
+        if t is bool or t is np.bool_:
+            return "True" if v else "False"
+        if t is int:
+            return repr(v) if v >= 0 else f"({v})"
+        if t is np.float32 and math.isfinite(v):
+            return self.const_name(float(v), "f32")
+        if t is float and math.isfinite(v):
+            return f"({v!r})" if math.copysign(1.0, v) < 0 else repr(v)
+        return None
 
     def fail(self, span: A.Span, msg: str):
         self.diags.append(Diagnostic.at(span, msg))
@@ -736,10 +755,14 @@ class _Gen:
         self.truth = truth and ((isinstance(e, A.Binary) and e.op in ("AND", "&", "OR") or
                                  isinstance(e, A.Unary) and e.op == "NOT") and e.rtype is ELEMENTARY["BOOL"])
         self.cmp_truth = truth
+        self.ex_depth += 1
         try:
-            return self.ex_value(e)
+            code = self.ex_value(e)
         finally:
             self.truth = truth
+            self.ex_depth -= 1
+        # constant parts folded once, for the whole expression (not again for each part)
+        return self.folder.fold(code, self.folded_code) if self.ex_depth == 0 else code
 
     def ex_value(self, e: A.Expr) -> str:
         if isinstance(e, A.Literal):
@@ -756,6 +779,9 @@ class _Gen:
         if isinstance(e, A.Name):
             if isinstance(e.sym, EnumT):
                 return str(e.sym.index(e.name))
+            r = self.safe.get(e.name.upper())
+            if r is not None and r[0] == r[1]:      # given one value here and not assigned again
+                return str(r[0]) if r[0] >= 0 else f"({r[0]})"
             return self.name_code(e.name.upper(), e.span)
         if isinstance(e, A.Member):
             return f"{self.ex(e.obj)}.{e.member.upper()}"
@@ -985,6 +1011,11 @@ class _Gen:
                 return f"('T#' + str({c}) + 'ms')"
             return f"str({c})"
         return c
+
+
+@functools.cache
+def _int_table() -> list:
+    return helpers.int16_to_real()
 
 
 _INT_CODE = re.compile(r"-?[0-9]+")

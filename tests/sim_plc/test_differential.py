@@ -331,3 +331,54 @@ def test_loops_written_out_constant_inputs_and_returns_in_inlined_blocks(openplc
     rng = random.Random(7)
     events = random_trace(rng, p.inputs, 400, 0.3, domains)
     assert_equal(compare(openplc, UNROLL_FB + p.text(), events, 400, "unroll.st"))
+
+
+FOLD_FB = """
+FUNCTION_BLOCK FB_Fold
+  VAR_INPUT
+    lo : REAL;
+    hi : REAL;
+    x : REAL;
+    n : INT;
+    d : DINT;
+  END_VAR
+  VAR_OUTPUT
+    y : REAL;
+    z : REAL;
+    q : BOOL;
+    m : INT;
+    w : DINT;
+  END_VAR
+  VAR
+    k : INT;
+    c : REAL;
+  END_VAR
+  y := LIMIT(MIN(lo, hi), x, MAX(lo, hi)) + (hi - lo) * 0.1 + (hi / lo);
+  q := (hi > lo AND x > lo) OR (lo = hi);
+  k := LIMIT(0, 7, 5);
+  m := WORD_TO_INT(SHL(WORD#1, k - 1)) + n / (k - 4) + MIN(k, 3) * n;
+  c := INT_TO_REAL(k) / REAL#3.0;
+  z := c * x - REAL#-0.0 + LIMIT(REAL#-0.0, x, REAL#0.0);
+  w := d * DINT#65536 + DINT#2147483647 + DINT#1 + INT_TO_DINT(k) * d;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_constant_parts_folded_as_the_scan_would_compute_them(openplc):
+    """Blocks given constant inputs (LIMIT / MIN / MAX of constants, REAL arithmetic with double
+    literals, -0.0, integer wrap and promotion, a variable given one value) beside the same
+    block given varying inputs."""
+    p = Prog("fold")
+    x, n, d, lo = p.inp("x", "REAL"), p.inp("n", "INT"), p.inp("d", "DINT"), p.inp("lo", "REAL")
+    for inst, args in [("f_const", f"lo := 1.5, hi := REAL#4.0E-3, x := {x}, n := {n}, d := {d}"),
+                       ("f_same", f"lo := REAL#2.5, hi := REAL#2.5, x := {x}, n := {n}, d := {d}"),
+                       ("f_var", f"lo := {lo}, hi := {x} * 2.0, x := {x}, n := {n}, d := {d}")]:
+        p.locals.append(f"{inst} : FB_Fold;")
+        p.body.append(f"{inst}({args});")
+        for o, t in [("y", "REAL"), ("z", "REAL"), ("q", "BOOL"), ("m", "INT"), ("w", "DINT")]:
+            p.out(f"o_{inst}_{o}", t, f"{inst}.{o}")
+    domains = {"x": _real_in(-10.0, 10.0), "lo": _real_in(-3.0, 3.0), "n": lambda rng: rng.randint(-32768, 32767),
+               "d": lambda rng: rng.randint(-2**31, 2**31 - 1)}
+    rng = random.Random(8)
+    events = random_trace(rng, p.inputs, 300, 0.3, domains)
+    assert_equal(compare(openplc, FOLD_FB + p.text(), events, 300, "fold.st"))
