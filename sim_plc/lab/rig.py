@@ -8,6 +8,7 @@ scan times, nozzle positions and the plant's spray output per section.
 from __future__ import annotations
 
 import math
+import operator
 import random
 from dataclasses import dataclass, field, replace
 
@@ -106,7 +107,8 @@ class LabRig:
                                      + [f"{INSTANCE}.do_main_valve"]
                                      + [f"{INSTANCE}.do_pwm_{side}_{k}" for side in SIDES for k in range(1, n + 1)])
         names = ("optical_left", "optical_right", "height_left", "height_right", "pressure", "flow")
-        self._ins = [(_port(plc, f"ai_{nm}")[1], nm) for nm in names]
+        self._in_setters = [_port(plc, f"ai_{nm}")[1] for nm in names]
+        self._in_values = operator.attrgetter(*names)          # the plant's readings of them, as a tuple
         self._last_in: list = [None] * len(names)
         self._set_speed = _port(plc, "cmd_speed_mps")[1]
         # the plant is integrated in steps of at most plant_step_s between two PLC scans
@@ -209,7 +211,9 @@ class LabRig:
         """Up to max_ticks PLC scans, the plant sub-stepped in between; stops once the
         nozzles are past end_x (and, if asked, the spray has stopped and the valves shut)."""
         plant, plc = self.plant, self.plc
-        read_outs, ins, set_speed = self._read_outs, self._ins, self._set_speed
+        read_outs, in_setters, in_values, set_speed = self._read_outs, self._in_setters, self._in_values, self._set_speed
+        last = self._last_in
+        n_in = len(last)
         n_cmd = 2 * self.params.sections
         sub = self._substeps
         gnss_every = max(1, round(self.params.gnss_period_s / self.tick_s))
@@ -218,17 +222,19 @@ class LabRig:
         flows = record.get("section_flow") if record is not None else None
         n_sec = self.params.sections
         if record is not None:
-            rt, rx, rl, rr, litres = record["t"], record["x"], record["left"], record["right"], record["litres"]
+            rt, rx, rl, rr = (record[k].append for k in ("t", "x", "left", "right"))
+            litres = record["litres"]
+        step = plant.step
         for _ in range(max_ticks):
             outs = read_outs()
             cmds, mv, shut = outs[:n_cmd], outs[n_cmd], outs[n_cmd + 1:]
             for _ in range(sub):
-                inp = plant.step(cmds, mv, shut)
+                inp = step(cmds, mv, shut)
                 if record is not None:
-                    rt.append(plant.t)
-                    rx.append(plant.x)
-                    rl.append(plant.spray_left)
-                    rr.append(plant.spray_right)
+                    rt(plant.t)
+                    rx(plant.x)
+                    rl(plant.spray_left)
+                    rr(plant.spray_right)
                     litres[0] += plant.total_flow_lps * plant.step_s
                     if per_section is not None:
                         per_section.append(section_litres_of_step(plant))
@@ -241,11 +247,11 @@ class LabRig:
                                                              for k, st in enumerate(plant.state[:n_sec])))
                         record["pipe_bar_left"].append(plant.pipe_bar[:n_sec])
             # write an input only when it changed (most scans change only the flow reading)
-            last = self._last_in
-            for k, (setter, nm) in enumerate(ins):
-                v = getattr(inp, nm)
+            values = in_values(inp)
+            for k in range(n_in):
+                v = values[k]
                 if v != last[k]:
-                    setter(v)
+                    in_setters[k](v)
                     last[k] = v
             if self._ticks % gnss_every == 0:
                 set_speed(plant.speed_mps)

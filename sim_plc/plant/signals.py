@@ -25,14 +25,19 @@ def volt_counts(volts: float) -> int:
 
 
 def ma_raw(value: float, full_scale: float) -> int:
-    """A 4-20 mA transmitter spanning 0..full_scale; saturates at 20.5 mA (NAMUR NE 43)."""
+    """A 4-20 mA transmitter spanning 0..full_scale; saturates at 20.5 mA (NAMUR NE 43).
+    ma_counts written out (the plant calls this twice a step): the same operations."""
     frac = value / full_scale
-    return ma_counts(4.0 + 16.0 * (0.0 if frac < 0.0 else 1.03125 if frac > 1.03125 else frac))
+    ma = 4.0 + 16.0 * (0.0 if frac < 0.0 else 1.03125 if frac > 1.03125 else frac)
+    ma = 0.0 if 0.0 > ma else ma                       # max(ma, 0.0)
+    return math.floor((MA_FULL_SCALE if MA_FULL_SCALE < ma else ma) / MA_FULL_SCALE * RAW_MAX + 0.5)
 
 
 def volt_raw(value: float, full_scale: float) -> int:
-    """A 0-10 V sensor spanning 0..full_scale, clipped to its range."""
-    return volt_counts(V_FULL_SCALE * value / full_scale)
+    """A 0-10 V sensor spanning 0..full_scale, clipped to its range (volt_counts written out)."""
+    volts = V_FULL_SCALE * value / full_scale
+    volts = 0.0 if 0.0 > volts else volts             # max(volts, 0.0)
+    return math.floor((V_FULL_SCALE if V_FULL_SCALE < volts else volts) / V_FULL_SCALE * RAW_MAX + 0.5)
 
 
 def raw_ma(raw: int) -> float:

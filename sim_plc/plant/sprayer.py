@@ -124,11 +124,9 @@ class SprayerPlant:
         self._view_left = _SideView(views["left"])
         self._view_right = _SideView(views["right"])
 
-    def _sense(self, view: _SideView, x: float) -> tuple[int, int]:
-        t = view.at(x)
+    def _sense(self, t: Target) -> tuple[int, int]:
+        """What the optical and height sensors read of target t in view."""
         p = self.params
-        if t is None:
-            return RAW_MAX, 0
         height = volt_raw(t.z_high, p.height_range_m)
         if t.z_low <= p.optical_height_m <= t.z_high and t.lateral_m < p.optical_range_m:
             d = t.lateral_m + (self.rng.gauss(0.0, p.optical_noise_m) if p.optical_noise_m else 0.0)
@@ -150,8 +148,11 @@ class SprayerPlant:
         self.x += v * dt
         # sensors ride ahead of the nozzles and report each target one latency late
         inp = self.inputs
-        inp.optical_left, inp.height_left = self._sense(self._view_left, self.x)
-        inp.optical_right, inp.height_right = self._sense(self._view_right, self.x)
+        x = self.x
+        seen = self._view_left.at(x)
+        inp.optical_left, inp.height_left = (RAW_MAX, 0) if seen is None else self._sense(seen)
+        seen = self._view_right.at(x)
+        inp.optical_right, inp.height_right = (RAW_MAX, 0) if seen is None else self._sense(seen)
         # valves (electrical delay) and the pipe from each valve to its nozzle
         state, deadline, pipe, decay = self.state, self.deadline, self.pipe_bar, self._decay
         pm = self.manifold_bar
@@ -160,8 +161,10 @@ class SprayerPlant:
         spray = 0
         flows = self.section_flow_lps
         nozzle_open, nozzle_cmd, nozzle_at = self.nozzle_open, self._nozzle_cmd, self._nozzle_at
+        q_ref, inv_p_ref, sqrt = self._q_ref, self._inv_p_ref, math.sqrt
+        pwm = shut is not None
         for i in range(len(state)):
-            if shut is not None:
+            if pwm:
                 want_open = not shut[i]
                 if want_open != nozzle_cmd[i]:
                     nozzle_cmd[i] = want_open
@@ -203,7 +206,7 @@ class SprayerPlant:
             pipe[i] = pb
             q = 0.0
             if pb > p_check and nozzle_open[i]:
-                q = self._q_ref * math.sqrt(pb * self._inv_p_ref)
+                q = q_ref * sqrt(pb * inv_p_ref)
                 if pb >= p_on:
                     spray |= 1 << i
             flows[i] = q

@@ -320,8 +320,13 @@ class SoftPLC:
             slot, t = self._input_slots[lv.address], var.type
             img = self._image
 
-            def set_input(value, slot=slot, t=t):
-                img[slot] = coerce(value, t)
+            if isinstance(t, Elem) and t.category in ("INT", "BIT"):
+                # a plant writes in-range ints every scan: those skip coerce (which returns them as they are)
+                def set_input(value, slot=slot, t=t, lo=t.lo, hi=t.hi):
+                    img[slot] = value if type(value) is int and lo <= value <= hi else coerce(value, t)
+            else:
+                def set_input(value, slot=slot, t=t):
+                    img[slot] = coerce(value, t)
             if isinstance(t, Elem) and t.category == "REAL":
                 return _Binding(lambda slot=slot: float(img[slot]), set_input, t, lv.path)
             return _Binding(lambda slot=slot: img[slot], set_input, t, lv.path)

@@ -7,7 +7,7 @@ from dataclasses import replace
 import pytest
 
 from sim_plc.plant import Course, ParamError, PlantParams, SprayerPlant, Target, paper_course
-from sim_plc.plant.signals import RAW_MAX, ma_raw, raw_ma, raw_volt, volt_raw
+from sim_plc.plant.signals import RAW_MAX, ma_counts, ma_raw, raw_ma, raw_volt, volt_counts, volt_raw
 from sim_plc.plant.sprayer import gamma_draw
 
 TICK = 0.001
@@ -249,3 +249,15 @@ def test_paper_course_follows_the_seed():
 def test_replace_keeps_validation():
     with pytest.raises(ParamError, match="speed_mps"):
         replace(PlantParams(), speed_mps=0.0)
+
+
+def test_signals_written_out_give_what_the_count_functions_give():
+    """ma_raw / volt_raw compute ma_counts / volt_counts inline: the same counts everywhere,
+    clipping included."""
+    rng = random.Random(4)
+    values = [rng.uniform(-40.0, 40.0) for _ in range(20000)] + [0.0, -0.0, 1e-300, 3.0, 10.0, 20.5, 1e300, -1e300]
+    for v in values:
+        for fs in (0.5, 3.0, 10.0, 20.0):
+            frac = v / fs
+            assert ma_raw(v, fs) == ma_counts(4.0 + 16.0 * (0.0 if frac < 0.0 else 1.03125 if frac > 1.03125 else frac))
+            assert volt_raw(v, fs) == volt_counts(10.0 * v / fs)
