@@ -335,6 +335,9 @@ class _Gen:
                     self.emit(ind, f"{alias}.{k} = {given[k]}")
                 continue
             self.local.add(k)
+            if k in given and k not in assigned:      # the instance takes the input now, as in C: no store after
+                self.emit(ind, f"{self.prefix}{k} = {alias}.{k} = {given[k]}")
+                continue
             self.emit(ind, f"{self.prefix}{k} = {given[k] if k in given else f'{alias}.{k}'}")
             if k in given or (k in assigned and isinstance(v.type, (Elem, EnumT))):
                 stores.append(f"{alias}.{k} = {self.prefix}{k}")
@@ -526,8 +529,12 @@ class _Gen:
             return False
         old_safe, old_known = self.safe.get(key), self.known.get(key)
         for k in values:
-            self.span = s.span
-            self.emit(ind, f"{var} = {k}")
+            # the body reads the variable as the constant k (a VAR_IN_OUT would count as assigning
+            # it, and then the loop is not written out): only its last value is stored, unless it
+            # is RETAIN (a fault in the loop would leave a restart another value)
+            if v.retain:
+                self.span = s.span
+                self.emit(ind, f"{var} = {k}")
             self.safe[key], self.known[key] = (k, k), k
             self.block(s.body, ind)
         self.safe.pop(key, None)
