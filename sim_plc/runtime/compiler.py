@@ -330,12 +330,14 @@ class _Gen:
                 self.local.add(k)
                 self.emit(ind, f"{self.prefix}{k} = {self.init_code(v.type, v.init, pou.vars)}")
                 continue
-            if refs[k] < LOCAL_REFS:
+            if refs[k] < LOCAL_REFS and not (k in given and k not in assigned and k in used):
                 if k in given:
                     self.emit(ind, f"{alias}.{k} = {given[k]}")
                 continue
             self.local.add(k)
-            if k in given and k not in assigned:      # the instance takes the input now, as in C: no store after
+            if k in given and k not in assigned:
+                # the instance takes the input now, as in C, and the body reads the local: a
+                # local costs nothing here, so even an input read once is read from one
                 self.emit(ind, f"{self.prefix}{k} = {alias}.{k} = {given[k]}")
                 continue
             self.emit(ind, f"{self.prefix}{k} = {given[k] if k in given else f'{alias}.{k}'}")
