@@ -760,6 +760,13 @@ class _Gen:
 
     def ex(self, e: A.Expr) -> str:
         truth = self.truth
+        if not truth and _real_test(e):
+            # an AND / OR of REAL comparisons as a value: tested for truth, made a bool once
+            self.truth = True
+            try:
+                return f"(True if {self.ex(e)} else False)"
+            finally:
+                self.truth = False
         # AND, OR and NOT of BOOLs test their operands for truth alone; any other operator wants values
         self.truth = truth and ((isinstance(e, A.Binary) and e.op in ("AND", "&", "OR") or
                                  isinstance(e, A.Unary) and e.op == "NOT") and e.rtype is ELEMENTARY["BOOL"])
@@ -874,11 +881,11 @@ class _Gen:
                 lit = _f32_exact_literal(e.right)
                 if lit is not None and not self.in_double(e.left):
                     c = f"({a} {pyop} {self.const_name(lit, 'f32')})"
-                    return c if truth else f"(not not {c})"
+                    return c if truth else f"(True if {c} else False)"
                 return f"({self.exd(e.left)} {pyop} {self.exd(e.right)})"
             if cat == "REAL" and isinstance(lt, Elem) and lt.bits == 32:
                 c = f"({a} {pyop} {b})"
-                return c if truth else f"(not not {c})"     # numpy's bool_ -> a Python bool
+                return c if truth else f"(True if {c} else False)"     # numpy's bool_ -> a Python bool
             return f"({a} {pyop} {b})"
         if op in ("AND", "&", "OR", "XOR"):
             if lt is ELEMENTARY["BOOL"]:
@@ -1036,6 +1043,18 @@ def _plain(code: str) -> bool:
     """A name, attribute chain or number: cheap and free of side effects, so it may be
     written twice in the generated code."""
     return _PLAIN.fullmatch(code) is not None
+
+
+def _real_test(e: A.Expr) -> bool:
+    """An AND / OR of BOOLs with a REAL comparison among its operands (numpy's bool_ in it)."""
+    if not (isinstance(e, A.Binary) and e.op in ("AND", "&", "OR") and e.rtype is ELEMENTARY["BOOL"]):
+        return False
+
+    def real_cmp(x: A.Expr) -> bool:
+        if isinstance(x, A.Binary) and x.op in ("AND", "&", "OR") and x.rtype is ELEMENTARY["BOOL"]:
+            return real_cmp(x.left) or real_cmp(x.right)
+        return isinstance(x, A.Binary) and x.op in ("=", "<>", "<", "<=", ">", ">=") and real32(x.left.rtype)
+    return real_cmp(e)
 
 
 def _exits(stmts) -> bool:
