@@ -1029,6 +1029,9 @@ class _Gen:
         return c
 
 
+_time_to_real = functools.lru_cache(maxsize=4096)(helpers.time_to_real)
+
+
 @functools.cache
 def _int_table() -> list:
     return helpers.int16_to_real()
@@ -1117,9 +1120,10 @@ def _compile(model: Model) -> Compiled:
     if g.int_table:
         ns["_I2F"] = helpers.int16_to_real()
     for name in ("fold_add", "fold_mul", "idiv", "imod", "fdiv", "limit", "real_to_int", "real_to_uint", "trunc",
-                 "time_to_int", "time_to_real", "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float",
+                 "time_to_int", "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float",
                  "loop_limit"):
         ns[name] = getattr(helpers, name)
+    ns["time_to_real"] = _time_to_real          # a scan clock converts the same few intervals every scan
     code = compile(source, GEN_FILENAME, "exec")
     exec(code, ns)
     ns["G"] = ns["C__GLOBALS"]()
