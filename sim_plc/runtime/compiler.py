@@ -1009,6 +1009,11 @@ class _Gen:
             if d.bits == 32 and sc in ("INT", "BIT") and s.bits <= 16:
                 self.int_table = True
                 return f"_I2F[{c} + {INT_TABLE_OFFSET}]"
+            if d.bits == 32 and sc in ("INT", "BIT") and _plain(c):
+                # a wider integer (a DINT of counts) is mostly in the table's range: exact there too
+                self.int_table = True
+                return (f"(_I2F[{c} + {INT_TABLE_OFFSET}] if {-INT_TABLE_OFFSET} <= {c} <= 65535 "
+                        f"else _F32_1 * float({c}))")
             if d.bits == 32:
                 return c if s is d else f"(_F32_1 * {inner})"
             return inner

@@ -35,7 +35,11 @@ class Folder:
             return code
         self.value_code, self.changed = value_code, False
         body = self._visit(tree.body)
-        return ast.unparse(body) if self.changed else code
+        if not self.changed:
+            return code
+        out = ast.unparse(body)
+        # generated code is parenthesized throughout: callers write it into larger expressions
+        return out if _PLAIN.fullmatch(out) else f"({out})"
 
     def _constant(self, node: ast.AST) -> bool:
         for n in ast.walk(node):
