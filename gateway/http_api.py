@@ -9,6 +9,7 @@
     POST /api/command         {"mode": "off|conventional|sensor", "source": "auto|optical",
                                "compensate": bool}                                       operator
                               {"settings": {"sensor_ahead_m": 0.5, ...}}                 admin
+    POST /api/job             {"block", "product"}: the job, for the farm link           operator
     GET  /api/commands?since=ID   the command log                                        admin
     GET  /api/accounts, POST /api/accounts {"name", "password", "role"},
          POST /api/accounts/unlock {"name"}                                              admin
@@ -244,7 +245,8 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
                 return self._error(exc.code, str(exc))
             path = urlsplit(self.path).path
             action = {"/api/command": "command", "/api/login": "login", "/api/logout": "logout",
-                      "/api/setup": "setup", "/api/accounts": "account", "/api/accounts/unlock": "unlock"}.get(path)
+                      "/api/setup": "setup", "/api/accounts": "account", "/api/accounts/unlock": "unlock",
+                      "/api/job": "job"}.get(path)
             if action is None:
                 return self._error(405 if path.startswith("/api/") else 404, f"POST {path}: not accepted")
             session, body = None, None
@@ -274,6 +276,15 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
             except PlcLinkError as exc:
                 return self._error(502, str(exc))
             return self._json(200, {"ok": True, "written": written})
+
+        def _post_job(self, session: Session, body: Any) -> None:
+            try:
+                job = service.set_job(body, self._actor(session))
+            except CommandError as exc:
+                return self._error(400, str(exc), exc.field)
+            except Forbidden as exc:
+                return self._error(403, str(exc))
+            return self._json(200, {"ok": True, "job": job})
 
         def _post_login(self, _session: Session | None, body: Any) -> None:
             name = body.get("name") if isinstance(body, dict) else None

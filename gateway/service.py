@@ -6,6 +6,8 @@ answers the HMI through gateway/http_api.py; what a command may say and how
 a status reads is gateway/commands.py's. A static directory may be given as
 a path (the HMI's pages); the gateway knows no screen. A link that fails is
 reported (link: down, with the error) and retried; the service goes on.
+With a farm link (gateway/farmlink/), every record and command the logbook stores also goes
+into its outbox, and the publisher sends the outbox and the status to the farm's broker.
 """
 from __future__ import annotations
 
@@ -21,6 +23,8 @@ from gateway.accounts import Accounts, role_allows
 from gateway.commands import (ADMIN_FIELDS, BUILD_ALARM, BUILD_VAR, LOCAL, Actor, BuildMismatch, CommandError,
                               Forbidden, LinkDown, Vocabulary, build_check, decode_status, fmt_build,
                               parse_command, status_names)
+from gateway.farmlink.link import FarmLink, FarmOptions
+from gateway.farmlink.recorder import JOB_ACTION, parse_job
 from gateway.http_api import Server, handler_for, is_loopback
 from gateway.logbook import Logbook
 from gateway.plc.exchange_map import ExchangeMap, load
@@ -42,7 +46,7 @@ class GatewayService:
                  host: str = "127.0.0.1", port: int = 0,
                  poll_s: float = POLL_PERIOD_S, retry_s: float = RETRY_PERIOD_S,
                  accounts_path: Path | str | None = None, tls: ssl.SSLContext | None = None,
-                 expose: bool = False, names: Sequence[str] = ()):
+                 expose: bool = False, names: Sequence[str] = (), farm: FarmOptions | None = None):
         """Beyond loopback only with expose=True and a TLS context; `names` are the host names
         (or addresses) clients use to reach it, which its Host check accepts."""
         if not is_loopback(host):
@@ -66,6 +70,7 @@ class GatewayService:
         if self.static_dir is not None and not (self.static_dir / "index.html").is_file():
             raise FileNotFoundError(f"{self.static_dir}: no index.html to serve")
         self.poll_s, self.retry_s = poll_s, retry_s
+        self.farm = FarmLink(self.logbook_path, farm, self.exchange.alarm_bits, status=self.status) if farm else None
         self._link: PlcLink | None = None
         self._link_lock = threading.Lock()       # one request at a time on the link
         self._state_lock = threading.Lock()
@@ -103,8 +108,13 @@ class GatewayService:
         scheme = "https" if self.tls is not None else "http"
         return {f"{scheme}://{h}" for h in self.allowed_hosts()}
 
+    def _book(self) -> Logbook:
+        return self.farm.logbook() if self.farm is not None else Logbook(self.logbook_path)
+
     def start(self) -> "GatewayService":
-        Logbook(self.logbook_path).close()       # a bad logbook path fails here, not in the thread
+        self._book().close()                     # a bad logbook path fails here, not in the thread
+        if self.farm is not None:
+            self.farm.start()
         self._thread = threading.Thread(target=self._run, name="gateway-plc", daemon=True)
         self._thread.start()
         self._http_thread = threading.Thread(target=self._httpd.serve_forever, name="gateway-http", daemon=True)
@@ -113,10 +123,13 @@ class GatewayService:
 
     def stop(self) -> None:
         self._stop.set()
-        self._httpd.shutdown()
+        if self._http_thread is not None:        # shutdown() waits for serve_forever: never started, never ends
+            self._httpd.shutdown()
         self._httpd.server_close()
         if self._thread is not None:
             self._thread.join(5)
+        if self.farm is not None:
+            self.farm.stop()
         self.accounts.close()
 
     def __enter__(self) -> "GatewayService":
@@ -146,7 +159,7 @@ class GatewayService:
         self._set_link("down", error)
 
     def _run(self) -> None:
-        book = Logbook(self.logbook_path)          # sqlite objects stay in the thread that made them
+        book = self._book()                        # sqlite objects stay in the thread that made them
         reader: FlowLogReader | None = None
         try:
             while not self._stop.is_set():
@@ -178,6 +191,8 @@ class GatewayService:
                 try:
                     book.add(records, gaps)
                     log_error = None
+                    if records and self.farm is not None:
+                        self.farm.publisher.notify()
                 except sqlite3.Error as exc:       # not the link's fault: ask the PLC for those records again
                     log_error = f"logbook {self.logbook_path}: {exc}"
                     reader = FlowLogReader(self._link, last_seq=records[0].seq - 1 if records else reader.last_seq)
@@ -224,11 +239,36 @@ class GatewayService:
     # ------------------------------------------------------------ what the API does
     def status(self) -> dict:
         with self._state_lock:
-            out = dict(self._link_state)
+            out: dict[str, Any] = dict(self._link_state)
             snap = self._snapshot
+        if self.farm is not None:
+            job = self.farm.recorder.job
+            out["farm_link"] = self.farm.state()
+            out["job"] = {"block": job.block, "product": job.product}
+        else:
+            out["farm_link"] = {"state": "off", "backlog": None, "last_ack_at": None}
         if snap is None:
             return {**out, "plc_running": False}
         return {**out, **snap, "age_s": round(time.time() - snap["updated_at"], 3)}
+
+    def set_job(self, body: object, actor: Actor = LOCAL) -> dict[str, str | None]:
+        """The block and product the sprayer works on now (an operator's command, logged);
+        raises Forbidden, or CommandError (field 'job') naming what is wrong."""
+        try:
+            if actor.role is None or not role_allows(actor.role, "operator"):
+                raise Forbidden(f"the job: needs the operator role ({actor.user} is {actor.role})")
+            if self.farm is None:
+                raise CommandError("job", "job: this gateway has no farm link (sprayer gateway --farm)")
+            try:
+                job = parse_job(body)
+            except ValueError as exc:
+                raise CommandError("job", str(exc)) from None
+        except (CommandError, Forbidden) as exc:
+            self.audit(JOB_ACTION, body, False, str(exc), actor)
+            raise
+        self.farm.recorder.set_job(job)
+        self.audit(JOB_ACTION, {"block": job.block, "product": job.product}, True, None, actor)
+        return {"block": job.block, "product": job.product}
 
     def command(self, body: object, actor: Actor = LOCAL) -> dict[str, float]:
         """Validate, check the actor's role, write, and log it either way;
@@ -249,7 +289,7 @@ class GatewayService:
 
     def audit(self, action: str, detail: object, accepted: bool, reason: str | None, actor: Actor) -> None:
         """One line of the command log (its own connection: this runs in an HTTP thread)."""
-        book = Logbook(self.logbook_path)
+        book = self._book()
         try:
             book.add_command(action, detail, accepted, reason, user=actor.user, role=actor.role, client=actor.client)
         finally:

@@ -47,9 +47,11 @@ def parse_broker(url: str, what: str = "broker") -> Broker:
 def password(broker: Broker, password_env: str, ca_file: Path | str | None = None) -> str | None:
     """The password to log in with (None: anonymous), checked before any connection is tried:
     ValueError when the URL names a user and $password_env is unset, or a CA file is given for a
-    plain mqtt:// broker."""
+    plain mqtt:// broker or is not there."""
     if ca_file is not None and not broker.tls:
         raise ValueError(f"broker {broker.url}: a CA file is for mqtts:// only")
+    if ca_file is not None and not Path(ca_file).is_file():
+        raise ValueError(f"broker {broker.url}: CA file {ca_file}: not found")
     if broker.username is None:
         return None
     secret = os.environ.get(password_env)

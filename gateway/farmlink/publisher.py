@@ -19,15 +19,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
-from urllib.parse import urlsplit
 
 import paho.mqtt.client as mqtt
 from paho.mqtt.enums import CallbackAPIVersion
 
+from gateway.farmlink.broker import log_in, parse_broker, password
 from gateway.farmlink.outbox import Outbox
 from gateway.farmlink.recorder import FarmRecorder
 
-DEFAULT_PORT = 1883
+PASSWORD_ENV = "SPRAYER_FARM_PASSWORD"   # the password of the URL's user (never in the URL itself)
 WINDOW = 100                   # messages in flight
 KEEP_SENT_S = 7 * 86400.0      # acknowledged rows kept a week (what was sent, for a look back)
 STATUS_PERIOD_S = 10.0
@@ -36,20 +36,6 @@ TICK_S = 0.05                  # the feeder's longest sleep: how soon a new row 
 BACKLOG_PERIOD_S = 1.0         # the backlog count is refreshed this often (a COUNT over unsent rows)
 KEEPALIVE_S = 15
 RECONNECT_MIN_S, RECONNECT_MAX_S = 1, 30
-
-
-def parse_broker_url(url: str) -> tuple[str, int]:
-    """mqtt://host[:port] -> (host, port); ValueError naming what is wrong."""
-    u = urlsplit(url)
-    if u.scheme != "mqtt" or not u.hostname:
-        raise ValueError(f"--farm {url!r}: give the broker as mqtt://host:port")
-    try:
-        port = u.port or DEFAULT_PORT
-    except ValueError:
-        raise ValueError(f"--farm {url!r}: the port is not a number 1..65535") from None
-    if u.path not in ("", "/") or u.query or u.username:
-        raise ValueError(f"--farm {url!r}: only mqtt://host:port (no path, user or query)")
-    return u.hostname, port
 
 
 @dataclass(frozen=True)
@@ -64,12 +50,16 @@ class PublisherSettings:
 
 class Publisher:
     """start() / stop(); state() for the status. `status` (optional) gives the gateway's status
-    (GatewayService.status()) for the status message."""
+    (GatewayService.status()) for the status message. `url`: mqtt://[NAME@]HOST[:PORT] or mqtts://
+    (TLS, verified against ca_file or the system's CAs); NAME's password from $SPRAYER_FARM_PASSWORD."""
 
     def __init__(self, logbook_path: Path | str, recorder: FarmRecorder, url: str, *,
                  status: Callable[[], Mapping[str, Any]] | None = None,
-                 settings: PublisherSettings = PublisherSettings()):
-        self.host, self.port = parse_broker_url(url)
+                 settings: PublisherSettings = PublisherSettings(), ca_file: Path | str | None = None):
+        self.broker = parse_broker(url, "--farm")
+        self.host, self.port = self.broker.host, self.broker.port
+        self.ca_file = ca_file
+        password(self.broker, PASSWORD_ENV, ca_file)        # a missing password fails here, not in the thread
         if settings.window < 1:
             raise ValueError(f"publisher window {settings.window}: at least 1 message in flight")
         self.url = url
@@ -132,8 +122,11 @@ class Publisher:
         self._wake.set()
 
     def _on_disconnect(self, _c: mqtt.Client, _u: object, _flags: object, rc: Any, _p: object = None) -> None:
-        self._set(state="stopped" if self._stop.is_set() else "connecting",
-                  **({"error": f"broker {self.url}: connection lost ({rc})"} if rc.is_failure else {}))
+        with self._lock:
+            # a refused CONNACK is followed by a disconnect: its reason (not authorized) is what to show
+            lost = rc.is_failure and self._state["state"] == "connected"
+            self._state.update(state="stopped" if self._stop.is_set() else "connecting",
+                               **({"error": f"broker {self.url}: connection lost ({rc})"} if lost else {}))
 
     def _on_publish(self, _c: mqtt.Client, _u: object, mid: int, _rc: object, _p: object) -> None:
         # called under paho's own message lock: note the mid and let the feeder do the rest
@@ -148,6 +141,7 @@ class Publisher:
         c.max_queued_messages_set(0)                # the outbox is the queue; paho never drops one
         c.reconnect_delay_set(s.reconnect_min_s, s.reconnect_max_s)
         c.on_connect, c.on_disconnect, c.on_publish = self._on_connect, self._on_disconnect, self._on_publish
+        log_in(c, self.broker, PASSWORD_ENV, self.ca_file)
         return c
 
     # ------------------------------------------------------------ the feeder

@@ -4,7 +4,10 @@ pages, the flow log into the logbook, and the live LiDAR section setpoints
 with the GNSS speed and the heartbeat the PLC watches. With `--map TREES.csv`
 instead of `--lidar` (and `--gnss`): the section geometry from a survey's tree
 map at the GNSS pose (spraying by map, gateway/spraymap/). Accounts, TLS and
-exposure beyond loopback as `sprayer hmi` (sprayer/commands/hmi.py)."""
+exposure beyond loopback as `sprayer hmi` (sprayer/commands/hmi.py). With `--farm mqtts://ID@HOST
+--sprayer-id ID [--block B --product P] [--farm-ca PEM]` (the password from $SPRAYER_FARM_PASSWORD):
+the flow log, alarms, commands and status also go to the farm's broker, through the outbox in the
+logbook (gateway/farmlink/)."""
 from __future__ import annotations
 
 import sys
@@ -39,6 +42,7 @@ def _cmd(args) -> int:
         else:
             lidar_host, lidar_port = host_port(args.lidar, DEFAULT_PORT, "--lidar")
         gnss = NmeaSerialSource(args.gnss, baudrate=args.baud) if args.gnss else None
+        farm = farm_options(args)
     except (ValueError, ConnectionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -46,9 +50,12 @@ def _cmd(args) -> int:
     logbook.parent.mkdir(parents=True, exist_ok=True)
     try:
         link = S7Link if args.s7 else ModbusLink
-        service = GatewayService(lambda: link(plc_host, plc_port), logbook, static_dir=hmi.STATIC_DIR, **access)
+        service = GatewayService(lambda: link(plc_host, plc_port), logbook, static_dir=hmi.STATIC_DIR, farm=farm,
+                                 **access)
         notes += first_account(service, args)
         service.start()
+        if farm is not None and farm.job is not None:      # the command line's job, logged like an operator's
+            service.set_job({"block": farm.job.block, "product": farm.job.product})
     except (OSError, ValueError, AccountError) as exc:
         print(f"error: cannot serve the HMI on {args.bind}:{args.port}: {exc}", file=sys.stderr)
         return 1
@@ -61,6 +68,10 @@ def _cmd(args) -> int:
     print(f"gateway: PLC {plc_host}:{plc_port} ({'S7' if args.s7 else 'Modbus TCP'}), {sensor}, "
           f"GNSS {args.gnss or 'none'}; "
           f"HMI {service.url}", flush=True)
+    if service.farm is not None:
+        job = service.farm.recorder.job
+        print(f"farm link: {args.farm} as {args.sprayer_id} (outbox epoch {service.farm.epoch}), "
+              f"block {job.block or 'none'}, product {job.product or 'none'}", flush=True)
     for line in notes:
         print(line, flush=True)
     try:
@@ -77,6 +88,27 @@ def _cmd(args) -> int:
     print(f"{read}, written {c.written}, skipped (no PLC link) {c.skipped_no_link}, GNSS fixes "
           f"{c.gnss_fixes}" + (f"; last problem: {c.errors[-1]}" if c.errors else ""))
     return 0
+
+
+def farm_options(args):
+    """--farm / --sprayer-id / --block / --product as the service's FarmOptions (None without --farm)."""
+    from gateway.farmlink.link import FarmOptions
+    from gateway.farmlink.messages import Job, check_sprayer_id
+    from gateway.farmlink.broker import parse_broker, password
+    from gateway.farmlink.publisher import PASSWORD_ENV
+    if args.farm is None:
+        if args.sprayer_id or args.block or args.product or args.farm_ca:
+            raise ValueError("--sprayer-id, --block, --product and --farm-ca are for the farm link: give --farm too")
+        return None
+    password(parse_broker(args.farm, "--farm"), PASSWORD_ENV, args.farm_ca)
+    if not args.sprayer_id:
+        raise ValueError("--farm needs --sprayer-id: the sprayer's name on the farm (its topic level)")
+    try:
+        check_sprayer_id(args.sprayer_id)
+    except ValueError as exc:
+        raise ValueError(f"--sprayer-id: {exc}") from None
+    job = Job(args.block, args.product) if (args.block or args.product) else None
+    return FarmOptions(args.farm, args.sprayer_id, job, ca_file=Path(args.farm_ca) if args.farm_ca else None)
 
 
 def register(subparsers) -> None:
@@ -100,5 +132,12 @@ def register(subparsers) -> None:
                         "m (default 1.0)")
     add_access_options(p, "out/gateway")
     p.add_argument("--logbook", default="out/gateway/logbook.sqlite", help="SQLite logbook")
+    f = p.add_argument_group("farm link (MQTT, QoS 1, from an outbox in the logbook)")
+    f.add_argument("--farm", default=None, metavar="mqtt[s]://[NAME@]HOST[:PORT]",
+                   help="the farm server's MQTT broker (mqtts: TLS); NAME's password from $SPRAYER_FARM_PASSWORD")
+    f.add_argument("--farm-ca", default=None, metavar="PEM", help="the CA (or self-signed certificate) of an mqtts:// broker")
+    f.add_argument("--sprayer-id", default=None, metavar="ID", help="this sprayer's name on the farm (A-Z a-z 0-9 _ . -)")
+    f.add_argument("--block", default=None, help="the block being sprayed (the job; also settable over the API)")
+    f.add_argument("--product", default=None, help="the product being sprayed (the job)")
     p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: Ctrl-C)")
     p.set_defaults(func=_cmd)

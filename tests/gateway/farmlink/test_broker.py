@@ -7,7 +7,7 @@ import pytest
 
 from farm.services import Mosquitto, ServiceUnavailable
 from farm_fixtures import service_unavailable
-from gateway.farmlink.broker import Broker, log_in, parse_broker
+from gateway.farmlink.broker import Broker, log_in, parse_broker, password
 from gateway.tls import self_signed
 
 ENV = "TEST_FARM_PASSWORD"
@@ -89,3 +89,8 @@ def test_a_ca_file_for_a_plain_broker_is_an_error(tmp_path):
     c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id="t", protocol=mqtt.MQTTv5)
     with pytest.raises(ValueError, match="mqtts:// only"):
         log_in(c, Broker("127.0.0.1", 1883), ENV, cert)
+
+
+def test_a_missing_ca_file_is_named_before_any_connection(tmp_path):
+    with pytest.raises(ValueError, match=r"CA file .*nowhere\.pem: not found"):
+        password(Broker("127.0.0.1", 8883, True), ENV, tmp_path / "nowhere.pem")

@@ -15,7 +15,7 @@ import pytest
 
 from farmlink_helpers import Collector, first_seen_ids, rec
 from gateway.farmlink.messages import Job
-from gateway.farmlink.publisher import Publisher, PublisherSettings, parse_broker_url
+from gateway.farmlink.publisher import PASSWORD_ENV, Publisher, PublisherSettings
 from gateway.farmlink.recorder import FarmRecorder
 from gateway.farmlink.schemas import problems
 from gateway.logbook import Logbook
@@ -35,12 +35,42 @@ def sent_ids(path) -> set[int]:
         db.close()
 
 
-def test_broker_urls():
-    assert parse_broker_url("mqtt://127.0.0.1:1884") == ("127.0.0.1", 1884)
-    assert parse_broker_url("mqtt://farm.example") == ("farm.example", 1883)
-    for bad in ("127.0.0.1:1883", "http://x:1", "mqtt://x:99999", "mqtt://x:1/topic", "mqtt://"):
+def test_a_bad_broker_or_a_missing_password_is_refused_before_the_thread_starts(tmp_path, monkeypatch):
+    farm = FarmRecorder("sp-1", BITS, Job("B1", "copper"))
+    path = tmp_path / "logbook.sqlite"
+    for bad in ("127.0.0.1:1883", "http://x:1", "mqtt://x:99999", "mqtt://x:1/topic", "mqtt://sp-1:pw@x"):
         with pytest.raises(ValueError, match="--farm"):
-            parse_broker_url(bad)
+            Publisher(path, farm, bad)
+    monkeypatch.delenv(PASSWORD_ENV, raising=False)
+    with pytest.raises(ValueError, match=rf"user 'sp-1' needs its password in \${PASSWORD_ENV}"):
+        Publisher(path, farm, "mqtts://sp-1@127.0.0.1:8883")
+
+
+def test_over_tls_with_a_password_the_records_arrive(tmp_path, monkeypatch):
+    from farm.services import Mosquitto, ServiceUnavailable
+    from farm_fixtures import service_unavailable
+    from gateway.tls import self_signed
+    cert, key = self_signed(tmp_path / "tls", ["127.0.0.1"])
+    try:
+        broker = Mosquitto(users={"sp-tls": "tls-pw", "reader": "reader-pw"}, tls=(cert, key))
+    except ServiceUnavailable as e:
+        service_unavailable(e)
+    path = tmp_path / "logbook.sqlite"
+    farm = FarmRecorder("sp-tls", BITS, Job("B1", "copper"))
+    book = Logbook(path, farm=farm)
+    book.add([rec(s) for s in range(1, 6)], [])
+    monkeypatch.setenv(PASSWORD_ENV, "tls-pw")
+    with broker:
+        with Publisher(path, farm, f"mqtts://sp-tls@127.0.0.1:{broker.port}", settings=FAST, ca_file=cert) as pub:
+            wait_until(lambda: pub.state()["backlog"] == 0 and pub.state()["state"] == "connected",
+                       what="the backlog sent over TLS")
+        monkeypatch.setenv(PASSWORD_ENV, "not-it")
+        with Publisher(path, farm, f"mqtts://sp-tls@127.0.0.1:{broker.port}", settings=FAST, ca_file=cert) as pub:
+            book.add([rec(6)], [])
+            wait_until(lambda: "refused" in (pub.state()["error"] or ""), what=f"the wrong password refused ({pub.state()})")
+            assert pub.state()["state"] == "connecting"
+    assert len(sent_ids(path)) == 5                    # the record given with the wrong password stays unsent
+    book.close()
 
 
 def test_every_record_arrives_once_in_order_and_is_marked_sent(mosquitto, tmp_path):
@@ -147,8 +177,9 @@ def test_a_long_backlog_replays_in_order_once_the_broker_is_there(mosquitto, tmp
                                                                            reconnect_max_s=1)).start()
     for start in range(1, 801, 100):
         book.add([rec(s) for s in range(start, start + 100)], [])
-    time.sleep(0.5)
-    assert pub.state()["state"] == "connecting" and pub.state()["backlog"] == 800
+    # the backlog is counted once a second: wait for the count of all 800, the broker still down
+    wait_until(lambda: pub.state()["backlog"] == 800, what="the backlog of 800 counted")
+    assert pub.state()["state"] == "connecting"
     mosquitto.start()
     flows = sub.wait_seqs(800, timeout_s=30)
     wait_until(lambda: pub.state()["backlog"] == 0, what="the backlog replayed")

@@ -1,0 +1,152 @@
+"""The gateway service with its farm link: the soft PLC in real time behind Modbus TCP, the gateway
+as its master, Mosquitto as the farm's broker. Flow records, the job (set over the HTTP API by an
+operator), commands and status reach the broker; with the broker unreachable the PLC thread polls
+at its rate and the outbox keeps everything."""
+from __future__ import annotations
+
+import json
+import socket
+import time
+import urllib.error
+import urllib.request
+from http.cookiejar import CookieJar
+
+import pytest
+
+from farmlink_helpers import Collector
+from gateway.commands import CommandError, Forbidden
+from gateway.farmlink.link import FarmOptions
+from gateway.farmlink.messages import Job
+from gateway.farmlink.publisher import PublisherSettings
+from gateway.farmlink.schemas import problems
+from gateway.plc.link import ModbusLink
+from gateway.service import GatewayService
+from sim_plc.simulated_sprayer import SimulatedSprayer
+from waiting import wait_until
+
+SETTINGS = PublisherSettings(window=10, reconnect_min_s=1, reconnect_max_s=1, status_period_s=1.0)
+
+
+class CountingLink:
+    """A real Modbus link that notes when each status scan read it (the PLC thread's rate)."""
+
+    def __init__(self, link: ModbusLink, polls: list[float]):
+        self.link, self.polls = link, polls
+
+    def read(self, names):
+        names = list(names)
+        if "st_heartbeat" in names:
+            self.polls.append(time.monotonic())
+        return self.link.read(names)
+
+    def write(self, values):
+        self.link.write(values)
+
+    def close(self):
+        self.link.close()
+
+
+@pytest.fixture(scope="module")
+def sim():
+    with SimulatedSprayer() as s:
+        yield s
+
+
+def kinds(msgs):
+    return [d["schema"].split(".")[1].split("/")[0] for d in msgs]
+
+
+def test_flow_job_commands_and_status_reach_the_farm(sim, mosquitto, tmp_path):
+    from gateway.commands import Actor
+    sub = Collector(mosquitto)
+    farm = FarmOptions(mosquitto.url, "sp-svc", Job("B1", "copper"), SETTINGS)
+    with GatewayService(lambda: ModbusLink("127.0.0.1", sim.port), tmp_path / "logbook.sqlite", farm=farm,
+                        poll_s=0.1) as svc:
+        svc.set_job({"block": "B1", "product": "copper"})
+        wait_until(lambda: len(sub.messages("flow")) >= 2, timeout_s=10, what="two flow records at the farm")
+        otto = Actor("otto", "operator", "127.0.0.1")
+        assert svc.set_job({"block": "B2", "product": "sulfur"}, otto) == {"block": "B2", "product": "sulfur"}
+        with pytest.raises(Forbidden):
+            svc.set_job({"block": "B3"}, Actor("vera", "viewer", "127.0.0.1"))
+        with pytest.raises(CommandError, match="job.block"):
+            svc.set_job({"block": 7}, otto)
+        wait_until(lambda: any(d["block"] == "B2" for d in sub.messages("flow")), timeout_s=10,
+                   what="a flow record of the new job")
+        wait_until(lambda: len(sub.messages("status")) >= 1, timeout_s=10, what="a status message")
+        wait_until(lambda: svc.status()["farm_link"]["backlog"] == 0, timeout_s=10, what="an empty backlog")
+        s = svc.status()
+    assert s["farm_link"]["state"] == "connected" and s["farm_link"]["last_ack_at"] is not None
+    assert s["job"] == {"block": "B2", "product": "sulfur"}
+    msgs = sub.messages()
+    assert all(problems(k, d) == [] for k, d in zip(kinds(msgs), msgs))
+    flows = sub.messages("flow")
+    assert [d["seq"] for d in flows] == sorted(d["seq"] for d in flows)
+    jobs = [(d["user"], d["accepted"], d["detail"]) for d in sub.messages("command") if d["action"] == "job"]
+    assert jobs[-3:] == [("otto", True, {"block": "B2", "product": "sulfur"}),
+                         ("vera", False, {"block": "B3"}), ("otto", False, {"block": 7})]
+    first_b2 = next(d["id"] for d in sub.messages("command") if d["detail"] == {"block": "B2", "product": "sulfur"})
+    assert all(d["block"] == "B2" for d in flows if d["id"] > first_b2)
+    st = sub.messages("status")[-1]
+    assert st["link"] == "up" and st["mode"] == "OFF"
+    sub.close()
+
+
+def test_without_a_broker_the_plc_thread_keeps_its_rate_and_the_outbox_keeps_everything(sim, tmp_path):
+    # a broker that accepts the TCP connection and never answers: the worst a link can do
+    hole = socket.socket()
+    hole.bind(("127.0.0.1", 0))
+    hole.listen(8)
+    polls: list[float] = []
+    farm = FarmOptions(f"mqtt://127.0.0.1:{hole.getsockname()[1]}", "sp-down", None, SETTINGS)
+    try:
+        with GatewayService(lambda: CountingLink(ModbusLink("127.0.0.1", sim.port), polls),
+                            tmp_path / "logbook.sqlite", farm=farm, poll_s=0.1) as svc:
+            wait_until(lambda: svc.status()["link"] == "up", what="the PLC link up")
+            t0 = time.monotonic()
+            time.sleep(4.0)
+            window = [t for t in polls if t >= t0]
+            s = svc.status()
+            backlog_seen = wait_until(lambda: (b := svc.status()["farm_link"]["backlog"]) and b >= 3 and b,
+                                      what="the backlog growing")
+    finally:
+        hole.close()
+    gaps = [b - a for a, b in zip(window, window[1:])]
+    assert len(window) >= 4.0 / 0.1 * 0.5, f"{len(window)} status scans in 4 s at a 0.1 s period"
+    assert max(gaps) < 1.0, f"the PLC thread stalled {max(gaps):.2f} s"
+    assert s["farm_link"]["state"] == "connecting" and s["farm_link"]["last_ack_at"] is None
+    assert s["log"]["records_stored"] >= 3                   # the flow log went on into the logbook
+    assert backlog_seen >= 3
+
+
+def test_an_operator_sets_the_job_over_the_http_api(sim, mosquitto, tmp_path):
+    farm = FarmOptions(mosquitto.url, "sp-http", None, SETTINGS)
+    with GatewayService(lambda: ModbusLink("127.0.0.1", sim.port), tmp_path / "logbook.sqlite", farm=farm) as svc:
+        svc.accounts.create("otto", "operator-pass-1", "operator")
+        opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(CookieJar()))
+
+        def post(path, body, csrf=None):
+            h = {"Content-Type": "application/json", "Origin": svc.url.rstrip("/")}
+            if csrf:
+                h["X-CSRF-Token"] = csrf
+            req = urllib.request.Request(svc.url + path, json.dumps(body).encode(), h)
+            try:
+                with opener.open(req, timeout=10) as r:
+                    return r.status, json.loads(r.read())
+            except urllib.error.HTTPError as e:
+                return e.code, json.loads(e.read())
+        code, session = post("api/login", {"name": "otto", "password": "operator-pass-1"})
+        assert code == 200, session
+        assert post("api/job", {"block": "B9", "product": "copper"}, session["csrf"]) == \
+            (200, {"ok": True, "job": {"block": "B9", "product": "copper"}})
+        code, err = post("api/job", {"block": ""}, session["csrf"])
+        assert code == 400 and err["field"] == "job" and "job.block" in err["error"]
+        assert svc.status()["job"] == {"block": "B9", "product": "copper"}
+        log = svc.command_log()["commands"]
+        assert [(c["action"], c["user"], c["accepted"]) for c in log[-2:]] == [("job", "otto", True),
+                                                                                ("job", "otto", False)]
+    # the job outlives a restart of the gateway: the command log's last accepted job
+    svc2 = GatewayService(lambda: ModbusLink("127.0.0.1", sim.port), tmp_path / "logbook.sqlite", farm=farm)
+    try:
+        assert svc2.farm is not None and svc2.farm.recorder.job == Job("B9", "copper")
+    finally:
+        svc2.stop()
