@@ -2,16 +2,24 @@
 that waits for each PUBACK, and reading the farm database back."""
 from __future__ import annotations
 
+import contextlib
 import json
+import re
 import time
 import uuid
+from pathlib import Path
+from typing import Iterator, Mapping
 
 import paho.mqtt.client as mqtt
 import psycopg
 
+from farm.services import Mosquitto, ServiceUnavailable
+from farm_fixtures import service_unavailable
 from gateway.farmlink.broker import parse_broker
+from gateway.tls import self_signed
 from waiting import wait_until
 
+CONF_DIR = Path(__file__).resolve().parents[2] / "farm" / "mosquitto"
 DAY0 = 1_780_000_000.0            # 2026-05-28 20:26:40 UTC
 
 
@@ -126,3 +134,26 @@ def load_known_farm(dsn: str) -> None:
     assert all(isinstance(p, Message) for p in parsed), parsed
     with psycopg.connect(dsn) as c:
         write(c, parsed)          # type: ignore[arg-type]
+
+
+@contextlib.contextmanager
+def shipped_broker(tmp_path: Path, users: Mapping[str, str]) -> Iterator[tuple[Mosquitto, Path]]:
+    """A real Mosquitto running the repository's farm/mosquitto/orchard.conf and orchard.acl (its
+    /etc paths pointed at the broker's own dir, its port at a free one on 127.0.0.1) with these
+    users; yields (broker, the CA file its self-signed certificate is)."""
+    cert, key = self_signed(tmp_path / "tls", ["127.0.0.1"])
+    try:
+        m = Mosquitto(users=users, tls=(cert, key), acl=CONF_DIR / "orchard.acl")
+    except ServiceUnavailable as e:
+        service_unavailable(e)
+        raise
+    made = {"certfile": m.dir / cert.name, "keyfile": m.dir / key.name, "password_file": m.dir / "passwd",
+            "acl_file": m.dir / "orchard.acl"}
+    conf = (CONF_DIR / "orchard.conf").read_text()
+    assert set(re.findall(r"^(certfile|keyfile|password_file|acl_file) /etc/mosquitto/", conf, re.M)) == set(made)
+    for key_name, path in made.items():
+        conf = re.sub(rf"^{key_name} .*$", f"{key_name} {path}", conf, flags=re.M)
+    conf = re.sub(r"^listener 8883$", f"listener {m.port} 127.0.0.1", conf, flags=re.M)
+    m.config.write_text(conf + f"persistence true\npersistence_location {m.dir}/\nlog_dest file {m.log}\n")
+    with m:
+        yield m, cert

@@ -2,38 +2,19 @@
 runs orchard.conf (its /etc paths pointed at a temp dir, its port at a free one), speaks TLS only,
 wants a password, and orchard.acl lets a sprayer write its own topics only."""
 import queue
-import re
-from pathlib import Path
 
 import paho.mqtt.client as mqtt
 import pytest
 
-from farm.services import Mosquitto, ServiceUnavailable
-from farm_fixtures import service_unavailable
-from gateway.tls import self_signed
+from farm_helpers import shipped_broker
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "farm" / "mosquitto"
 USERS = {"ingest": "ingest-pw", "s1": "s1-pw", "s2": "s2-pw"}
 
 
 @pytest.fixture
 def broker(tmp_path):
-    cert, key = self_signed(tmp_path / "tls", ["127.0.0.1"])
-    try:
-        m = Mosquitto(users=USERS, tls=(cert, key), acl=CONF_DIR / "orchard.acl")
-    except ServiceUnavailable as e:
-        service_unavailable(e)
-    # the shipped file, with the paths to what Mosquitto() made in its own dir
-    made = {"certfile": m.dir / cert.name, "keyfile": m.dir / key.name, "password_file": m.dir / "passwd",
-            "acl_file": m.dir / "orchard.acl"}
-    conf = (CONF_DIR / "orchard.conf").read_text()
-    assert set(re.findall(r"^(certfile|keyfile|password_file|acl_file) /etc/mosquitto/", conf, re.M)) == set(made)
-    for key_name, path in made.items():
-        conf = re.sub(rf"^{key_name} .*$", f"{key_name} {path}", conf, flags=re.M)
-    conf = re.sub(r"^listener 8883$", f"listener {m.port} 127.0.0.1", conf, flags=re.M)
-    m.config.write_text(conf + f"persistence true\npersistence_location {m.dir}/\nlog_dest file {m.log}\n")
-    with m:
-        yield m, cert
+    with shipped_broker(tmp_path, USERS) as m_cert:
+        yield m_cert
 
 
 def _client(broker, cert, user, password=None, tls=True):
