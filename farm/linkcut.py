@@ -41,6 +41,7 @@ class LinkCut:
         self._loop = asyncio.new_event_loop()
         self._server: asyncio.Server | None = None
         self._conns: set[asyncio.StreamWriter] = set()
+        self._tasks: set[asyncio.Task[None]] = set()
         self._restore_handle: asyncio.TimerHandle | None = None
         self._thread = threading.Thread(target=self._loop.run_forever, name=f"linkcut->{target_port}", daemon=True)
 
@@ -112,10 +113,22 @@ class LinkCut:
         for w in list(self._conns):
             w.transport.abort()
         self._conns.clear()
+        for t in list(self._tasks):
+            t.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
         if self._server is not None:
             await self._server.wait_closed()
 
     async def _serve(self, c_reader: asyncio.StreamReader, c_writer: asyncio.StreamWriter) -> None:
+        task = asyncio.current_task()
+        assert task is not None
+        self._tasks.add(task)
+        try:
+            await self._forward(c_reader, c_writer)
+        finally:
+            self._tasks.discard(task)
+
+    async def _forward(self, c_reader: asyncio.StreamReader, c_writer: asyncio.StreamWriter) -> None:
         if self._down_until is not None:
             self.counts.refused += 1
             c_writer.transport.abort()
