@@ -125,6 +125,10 @@ class LinkCut:
         self._tasks.add(task)
         try:
             await self._forward(c_reader, c_writer)
+        except asyncio.CancelledError:
+            # close() cancels it: the task ends quietly (Python 3.11's stream server calls
+            # task.exception() on a cancelled handler and logs the CancelledError as unhandled)
+            pass
         finally:
             self._tasks.discard(task)
 

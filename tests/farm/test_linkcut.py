@@ -122,3 +122,22 @@ def test_close_frees_the_port(echo):
     link.close()
     with pytest.raises(ConnectionRefusedError):
         socket.create_connection(("127.0.0.1", port), timeout=1)
+
+
+def test_close_with_connections_open_ends_their_tasks_quietly(echo, caplog):
+    """A proxy closed while clients are still connected (the benchmark's end) ends their forwarding
+    tasks and leaves no 'unhandled exception' from the event loop."""
+    link = LinkCut("127.0.0.1", echo)
+    link.start()
+    clients = [_connect(link) for _ in range(3)]
+    for s in clients:
+        s.sendall(b"x")
+        assert s.recv(1) == b"x"
+    with caplog.at_level("ERROR", logger="asyncio"):
+        link.close()
+        time.sleep(0.2)
+    assert [r.getMessage() for r in caplog.records if r.name == "asyncio"] == []
+    assert link._tasks == set()
+    for s in clients:
+        assert _closed(s)
+        s.close()
