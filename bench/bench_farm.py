@@ -591,17 +591,29 @@ def report_load(r: LoadResult) -> str:
     return "\n".join(lines)
 
 
+def backlog_over_time(r: LoadResult, step_s: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(seconds from start, messages recorded but not yet in the farm database) every step_s."""
+    at = np.sort(np.array([a for *_x, a, _i in r.rows], dtype=float))
+    ing = np.sort(np.array([i for *_x, _a, i in r.rows], dtype=float))
+    if at.size == 0:
+        return np.zeros(0), np.zeros(0)
+    t = np.arange(r.t0, max(ing[-1], at[-1]) + step_s, step_s)
+    return t - r.t0, np.searchsorted(at, t, side="right") - np.searchsorted(ing, t, side="right")
+
+
 def plot_load(r: LoadResult, path: Path) -> None:
-    """Each message's delay against when it was recorded, the broker's stop and the cuts shaded."""
+    """Above, each message's delay against when it was recorded; below, how many messages were
+    recorded but not yet stored; the broker's stop and the cuts shaded in both."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(9, 4))
-    if r.broker_down is not None:
-        ax.axvspan(r.broker_down[0] - r.t0, r.broker_down[1] - r.t0, color="#f4c7c3", label="broker stopped")
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(2, 1))
     spans = sorted(r.cuts.values())
-    if spans:
-        ax.axvspan(spans[0][0] - r.t0, max(b for _a, b in spans) - r.t0, color="#fce8b2", label="links cut")
+    for a in (ax, bx):
+        if r.broker_down is not None:
+            a.axvspan(r.broker_down[0] - r.t0, r.broker_down[1] - r.t0, color="#f4c7c3", label="broker stopped")
+        if spans:
+            a.axvspan(spans[0][0] - r.t0, max(b for _a, b in spans) - r.t0, color="#fce8b2", label="links cut")
     for kind, colour in (("flow", "#1f5fa8"), ("status", "#6aa84f"), ("asapplied", "#c0392b"),
                          ("treemap", "#8e44ad"), ("alarm", "#e67e22"), ("command", "#333333")):
         pts = [(at - r.t0, max(ing - at, 1e-3)) for k, _s, _e, _i, at, ing in r.rows if k == kind]
@@ -609,11 +621,14 @@ def plot_load(r: LoadResult, path: Path) -> None:
             x, y = zip(*pts)
             ax.scatter(x, y, s=2, color=colour, label=kind)
     ax.set_yscale("log")
-    ax.set_xlabel("recorded at (s from start)")
     ax.set_ylabel("ingest commit - at (s)")
     ax.set_title(f"{r.plan.sprayers} sprayers, {len(r.rows):,} messages, lost {len(r.tally.lost)}, "
                  f"doubled {len(r.tally.doubled)}", fontsize=10)
     ax.legend(fontsize=7, loc="upper left", markerscale=4)
+    t, waiting = backlog_over_time(r)
+    bx.plot(t, waiting, color="#1f5fa8", lw=1)
+    bx.set_ylabel("not yet stored")
+    bx.set_xlabel("recorded at (s from start)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
