@@ -11,8 +11,9 @@ program, the status every 10 s, alarms raised and cleared, a command per pass, a
 per pass, a survey tree map per sprayer), each through a link that can be cut (farm/linkcut.py). On
 the way the broker is stopped and started again (SIGTERM by default, the `kill PID` of a restart;
 --broker-signal kill for SIGKILL) and every link is cut for 60 s (all at once, or --cut staggered).
-Prints records sent / stored, lost, doubled, the delay from `at` to the ingest's commit, and how
-long the replay took after the link (and the broker) came back.
+Prints records sent / stored, lost, doubled, the delay from `at` to the ingest's commit (over the
+messages recorded while their link and the broker were up and no replay of theirs was under way;
+and over all), and how long the replay took after the link (and the broker) came back.
 
 Part "season": about 10 million flow records of 50 sprayers loaded straight into the ingest's
 tables (COPY, the rollup kept by the ingest's own trigger), then the per-block litres query
@@ -356,7 +357,6 @@ class LoadResult:
     link_returns: dict[str, float]          # sprayer -> Unix s its link came back
     broker_back_at: float | None
     drained_in_s: float
-    settled_at: float                       # Unix s when everything recorded before the last return was stored
     dsn: str = ""
     ingest_counts: dict[str, int] = field(default_factory=dict)
     sent: dict[tuple[str, str, int], tuple[str, float]] = field(default_factory=dict)   # (sprayer, epoch, id) -> (kind, at)
@@ -497,7 +497,7 @@ def run_load(plan: Plan, folder: Path, progress: bool = True, keep: bool = False
                 result = LoadResult(plan, tally(conn, sent), sum(s.litres_sent for s in sprayers), t0,
                                     stored_rows(conn),
                                     {s.name: s.link.returned_at for s in sprayers if s.link.returned_at is not None},
-                                    faults.broker_back_at if faults else None, drained, 0.0, dsn, sent=sent)
+                                    faults.broker_back_at if faults else None, drained, dsn, sent=sent)
                 if faults is not None:
                     result.notes += faults.events
                     result.cuts = {sprayers[i].name: (at, result.link_returns.get(sprayers[i].name, math.nan))
@@ -534,35 +534,35 @@ def replay_times(result: LoadResult) -> tuple[dict[str, float], float | None]:
     return by_sprayer, broker
 
 
-def delays(result: LoadResult) -> tuple[list[float], list[float]]:
-    """Delays (ingest commit - at, s) of all messages, and of those recorded while nothing was
-    disturbed: before the broker stop, or after every replay had finished."""
-    p = result.plan
-    everything = [ing - at for _k, _s, _e, _i, at, ing in result.rows]
-    if not p.faults:
-        return everything, everything
-    quiet_until = result.t0 + min(p.broker_at_s, p.cut_at_s)
-    replays, broker = replay_times(result)
-    ends = [result.link_returns[s] + r for s, r in replays.items()]
-    if result.broker_back_at is not None and broker is not None:
-        ends.append(result.broker_back_at + broker)
-    quiet_from = max(ends) if ends else math.inf
-    result.settled_at = quiet_from
-    quiet = [ing - at for _k, _s, _e, _i, at, ing in result.rows if at < quiet_until or at > quiet_from]
-    return everything, quiet
+def disturbed_spans(r: LoadResult) -> dict[str | None, list[tuple[float, float]]]:
+    """Per sprayer (None: every sprayer), the spans (Unix s) in which a record waited for a fault:
+    from the broker's stop until its replay was stored, from the link's cut until its replay was
+    stored."""
+    spans: dict[str | None, list[tuple[float, float]]] = defaultdict(list)
+    if not r.plan.faults:
+        return spans
+    replays, broker = replay_times(r)
+    if r.broker_down is not None:
+        spans[None].append((r.broker_down[0], r.broker_down[1] + (broker or 0.0)))
+    for s, (cut, back) in r.cuts.items():
+        spans[s].append((cut, back + replays[s] if s in replays else math.inf))
+    return spans
 
 
-def quiet_by_kind(r: LoadResult) -> list[tuple[str, float]]:
-    """(kind, delay) of the undisturbed messages (delays() sets the window)."""
-    quiet_until = r.t0 + (min(r.plan.broker_at_s, r.plan.cut_at_s) if r.plan.faults else math.inf)
-    return [(k, ing - at) for k, _s, _e, _i, at, ing in r.rows if at < quiet_until or at > r.settled_at]
+def undisturbed(r: LoadResult) -> list[tuple[str, float]]:
+    """(kind, delay) of the messages recorded while their sprayer's link and the broker were up and
+    no replay of theirs was under way: the delay of the farm link at work."""
+    spans = disturbed_spans(r)
+    return [(k, ing - at) for k, s, _e, _i, at, ing in r.rows
+            if not any(a <= at <= b for a, b in spans[None] + spans.get(s, []))]
 
 
 def report_load(r: LoadResult) -> str:
     t = r.tally
     sent, stored = sum(t.sent.values()), sum(t.stored.values())
-    everything, quiet = delays(r)
-    kinds = quiet_by_kind(r)
+    everything = [ing - at for _k, _s, _e, _i, at, ing in r.rows]
+    kinds = undisturbed(r)
+    quiet = [d for _k, d in kinds]
     lines = [f"farm load: {r.plan.sprayers} sprayers for {r.plan.duration_s / 60:.1f} min; {r.plan.describe()}",
              f"  records sent {sent:,}, stored {stored:,}: lost {len(t.lost)}, doubled {len(t.doubled)}; "
              f"stored but never sent {len(t.unknown)}, rejected {t.rejected}; "
@@ -571,12 +571,12 @@ def report_load(r: LoadResult) -> str:
              f"  flow rollup: {t.rollup_records:,} records for {t.flow_rows:,} flow rows (doubled {t.rollup_doubled}); "
              f"litres sent {r.litres_sent:,.3f}, in the rollup {t.litres_stored:,.3f}"]
     q, a = percentiles(quiet), percentiles(everything)
-    lines.append(f"  delay, ingest commit - at: undisturbed p50 {q[0] * 1e3:.0f} ms, p95 {q[1] * 1e3:.0f} ms, "
+    lines.append(f"  delay, ingest commit - at: link and broker up p50 {q[0] * 1e3:.0f} ms, p95 {q[1] * 1e3:.0f} ms, "
                  f"p99 {q[2] * 1e3:.0f} ms ({len(quiet):,} messages); all p50 {a[0]:.2f} s, p95 {a[1]:.2f} s, "
                  f"p99 {a[2]:.2f} s, max {max(everything, default=math.nan):.1f} s")
     by_kind = ", ".join(f"{k} {percentiles([d for kk, d in kinds if kk == k], (99,))[0] * 1e3:.0f} ms"
                         for k in KINDS if any(kk == k for kk, _ in kinds))
-    lines.append(f"  undisturbed p99 by kind: {by_kind}")
+    lines.append(f"  link and broker up, p99 by kind: {by_kind}")
     if r.plan.faults:
         replays, broker = replay_times(r)
         rp = percentiles(list(replays.values()), (50, 100))

@@ -60,9 +60,12 @@ def test_the_harness_counts_what_a_real_run_lost_and_doubled(tmp_path):
     assert tampered.rollup_records == first.rollup_records + 1, "the rollup counts the doubled record too"
     text = bench.report_load(result)
     assert "lost 0, doubled 0" in text and "replay after the link returned" in text
+    # the delay figure leaves out the messages that waited out the broker's stop or the cut
+    cut_at, back_at = result.cuts["sprayer-01"]
+    waited = [r for r in result.rows if r[1] == "sprayer-01" and cut_at + 0.1 < r[4] < back_at]
+    assert waited and 0 < len(bench.undisturbed(result)) < len(result.rows) - len(waited)
     # while the link was cut messages waited; at the end none does; the plot of both is written
     t, waiting = bench.backlog_over_time(result)
-    cut_at, back_at = result.cuts["sprayer-01"]
     during = waiting[(t > cut_at - result.t0 + 0.5) & (t < back_at - result.t0)]
     assert during.size and during.min() > 0 and waiting[-1] == 0
     bench.plot_load(result, tmp_path / "load.png")
