@@ -87,6 +87,10 @@ def _cmd(args) -> int:
     read = f"no pose {c.no_pose}" if args.map else f"scans {c.scans}"
     print(f"{read}, written {c.written}, skipped (no PLC link) {c.skipped_no_link}, GNSS fixes "
           f"{c.gnss_fixes}" + (f"; last problem: {c.errors[-1]}" if c.errors else ""))
+    if service.farm is not None:
+        f = service.farm.state()
+        print(f"farm link: {f['sent']} sent, {f['backlog']} in the outbox (sent at the next start)"
+              + (f"; last problem: {f['error']}" if f["error"] else ""))
     return 0
 
 

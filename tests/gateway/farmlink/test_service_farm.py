@@ -150,3 +150,45 @@ def test_an_operator_sets_the_job_over_the_http_api(sim, mosquitto, tmp_path):
         assert svc2.farm is not None and svc2.farm.recorder.job == Job("B9", "copper")
     finally:
         svc2.stop()
+
+
+def test_the_gateway_command_publishes_to_the_farm_and_says_what_it_sent(sim, mosquitto, tmp_path):
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from gateway.lidar.scan import UST10LX_BEAMS
+    from sim_plc.orchard.scip_server import ScipServer
+    sub = Collector(mosquitto, client_id="cli-sub")
+    lidar = ScipServer(np.full((40, UST10LX_BEAMS), 5.0, np.float32), port=0)      # an open field
+    lidar.start()
+    try:
+        out = subprocess.run(
+            [sys.executable, "-m", "sprayer", "gateway", "--plc", f"127.0.0.1:{sim.port}",
+             "--lidar", f"127.0.0.1:{lidar.port}", "--port", "0", "--seconds", "4",
+             "--logbook", str(tmp_path / "book.sqlite"), "--farm", mosquitto.url, "--sprayer-id", "sp-cli",
+             "--block", "B4", "--product", "sulfur"],
+            capture_output=True, text=True, timeout=60)
+    finally:
+        lidar.stop()
+    assert out.returncode == 0, out.stderr
+    assert f"farm link: {mosquitto.url} as sp-cli" in out.stdout and "block B4, product sulfur" in out.stdout
+    sent = int(out.stdout.split("farm link: ")[-1].split(" sent")[0])
+    flows = wait_until(lambda: sub.messages("flow") or None, what="flow records of sp-cli")
+    assert sent >= len(flows) >= 1 and {d["block"] for d in flows} == {"B4"}
+    sub.close()
+
+
+def test_the_gateway_command_refuses_farm_options_that_cannot_work(capsys, monkeypatch):
+    from sprayer.cli import main
+    base = ["gateway", "--plc", "127.0.0.1:502", "--lidar", "127.0.0.1:10940"]
+    assert main(base + ["--sprayer-id", "sp-1"]) == 2
+    assert "give --farm too" in capsys.readouterr().err
+    assert main(base + ["--farm", "mqtt://127.0.0.1:1883"]) == 2
+    assert "--farm needs --sprayer-id" in capsys.readouterr().err
+    assert main(base + ["--farm", "mqtt://127.0.0.1:1883", "--sprayer-id", "sp/1"]) == 2
+    assert "--sprayer-id: sprayer id 'sp/1'" in capsys.readouterr().err
+    monkeypatch.delenv("SPRAYER_FARM_PASSWORD", raising=False)
+    assert main(base + ["--farm", "mqtts://sp-1@127.0.0.1", "--sprayer-id", "sp-1"]) == 2
+    assert "needs its password in $SPRAYER_FARM_PASSWORD" in capsys.readouterr().err
