@@ -120,6 +120,38 @@ function render(s) {
   pill.hidden = count === 0;
   pill.textContent = count === 1 ? "1 ALARM" : `${count} ALARMS`;
   renderTotals(live ? s.totals_l : null);
+  renderFarm(s);
+}
+
+// the farm link (sprayer gateway --farm): its state, what waits in the outbox, and the job
+function renderFarm(s) {
+  const f = s.farm_link;
+  $("#farm-panel").hidden = !f || f.state === "off";
+  if (!f || f.state === "off") return;
+  const waiting = f.backlog === null ? "" : `, ${f.backlog} waiting to be sent`;
+  const line = $("#farm-link");
+  line.textContent = `Farm link ${f.state}${waiting}` + (f.error ? ` (${f.error})` : "");
+  line.className = f.state === "connected" ? "ok" : "warn";
+  for (const k of ["block", "product"]) {
+    const el = $(`#job-${k}`);
+    // the gateway's job is shown unless the operator is typing one
+    if (document.activeElement !== el && !el.dataset.edited) el.value = (s.job && s.job[k]) || "";
+  }
+}
+
+async function sendJob() {
+  const msg = $("#job-message");
+  const job = {};
+  for (const k of ["block", "product"]) job[k] = $(`#job-${k}`).value.trim() || null;
+  try {
+    const r = await fetchJson("/api/job", {method: "POST", body: JSON.stringify(job),
+                                           headers: {"Content-Type": "application/json", "X-CSRF-Token": csrf}});
+    msg.textContent = r.ok ? "" : (r.body.error || `refused (${r.status})`);
+    if (r.ok) for (const k of ["block", "product"]) delete $(`#job-${k}`).dataset.edited;
+    if (r.status === 401) showLogin("login", "Session ended: log in again.");
+  } catch (e) {
+    msg.textContent = "gateway unreachable: job not sent";
+  }
 }
 
 function activity(s) {
@@ -256,7 +288,7 @@ function loggedIn(who) {
   $("#user").dataset.role = who.role;
   $("#user").hidden = $("#logout").hidden = false;
   document.body.classList.toggle("viewer", who.role === "viewer");
-  for (const b of document.querySelectorAll("#controls button")) b.disabled = who.role === "viewer";
+  for (const b of document.querySelectorAll("#controls button, #job-set")) b.disabled = who.role === "viewer";
   if (!polling) {
     polling = true;
     poll();
@@ -323,6 +355,8 @@ $("#dose-form").addEventListener("submit", (e) => {
   $("#dose").blur();
 });
 $("#dose").addEventListener("input", () => { $("#dose").dataset.edited = "1"; });
+$("#job-form").addEventListener("submit", (e) => { e.preventDefault(); sendJob(); });
+for (const k of ["block", "product"]) $(`#job-${k}`).addEventListener("input", (e) => { e.target.dataset.edited = "1"; });
 $("#login-form").addEventListener("submit", submitLogin);
 $("#logout").addEventListener("click", logout);
 buildBooms(5);

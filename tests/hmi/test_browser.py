@@ -335,3 +335,56 @@ def test_a_plc_running_another_build_is_an_alarm_and_nothing_is_written(browser,
         wait_until(lambda: "build" in _text(browser, "#message"), what="the refusal on the page")
         assert "nothing is written" in _text(browser, "#message")
         assert sim.get("st_mode") == mode
+
+
+def test_without_a_farm_link_the_farm_panel_stays_hidden(page):
+    assert not page.find_element("css selector", "#farm-panel").is_displayed()
+
+
+def test_the_operator_sets_the_job_and_sees_the_farm_link(browser, sim, mosquitto, tmp_path):
+    import json
+    import sqlite3
+
+    from gateway.farmlink.link import FarmOptions
+    from gateway.farmlink.messages import Job
+    from gateway.farmlink.publisher import PublisherSettings
+    book = tmp_path / "logbook.sqlite"
+
+    def acknowledged_jobs() -> list[dict]:
+        """The job commands in the outbox that the broker has acknowledged."""
+        db = sqlite3.connect(str(book))
+        try:
+            rows = db.execute("SELECT payload FROM farm_outbox WHERE topic LIKE '%/command' AND sent_at IS NOT NULL")
+            return [d for (p,) in rows if (d := json.loads(p))["action"] == "job"]
+        finally:
+            db.close()
+    farm = FarmOptions(mosquitto.url, "sp-hmi", Job("B1", "copper"),
+                       PublisherSettings(reconnect_min_s=1, reconnect_max_s=1, status_period_s=1.0))
+    with GatewayService(lambda: ModbusLink("127.0.0.1", sim.port), book, static_dir=hmi.STATIC_DIR,
+                        farm=farm) as svc:
+        make_accounts(svc)
+        _login(browser, svc.url, "otto")
+        wait_until(lambda: _text(browser, "#farm-link").startswith("Farm link connected"),
+                   what="the farm link shown connected")
+        assert browser.find_element("css selector", "#job-block").get_attribute("value") == "B1"
+        assert browser.find_element("css selector", "#job-product").get_attribute("value") == "copper"
+        _replace(browser, "#job-block", "B2")
+        _replace(browser, "#job-product", "sulfur")
+        browser.find_element("css selector", "#job-set").click()
+        wait_until(lambda: svc.status()["job"] == {"block": "B2", "product": "sulfur"}, what="the job in the gateway")
+        wait_until(lambda: any(d["user"] == "otto" and d["accepted"] and d["detail"] == {"block": "B2", "product": "sulfur"}
+                               for d in acknowledged_jobs()), what="the operator's job command acknowledged by the broker")
+        _replace(browser, "#job-block", "x" * 200)
+        browser.find_element("css selector", "#job-set").click()
+        wait_until(lambda: "job.block" in _text(browser, "#job-message"), what="the refusal on the page")
+        assert svc.status()["job"] == {"block": "B2", "product": "sulfur"}       # the good job stays
+        mosquitto.stop()
+        wait_until(lambda: _text(browser, "#farm-link").startswith("Farm link connecting"), timeout_s=15,
+                   what="the farm link shown down")
+        assert "warn" in _classes(browser, "#farm-link")
+        _login(browser, svc.url, "vera")
+        wait_until(lambda: browser.find_element("css selector", "#farm-panel").is_displayed(),
+                   what="the farm panel for a viewer")
+        assert not browser.find_element("css selector", "#job-set").is_enabled()
+    errors = [e for e in browser.get_log("browser") if e.get("source") == "javascript"]
+    assert not errors, errors
