@@ -69,6 +69,18 @@ def interval_rates(t_s: np.ndarray, litres: np.ndarray, step_s: float) -> tuple[
     return summed / duration[:, None, None], ends
 
 
+def pass_facts(t_s: np.ndarray, x_m: np.ndarray, truth: dict, run_meta: dict) -> dict:
+    """What the farm's as-applied record needs beside the trees (gateway/farmlink/files.py): the
+    pass's start and end (Unix s: run.json's start is the pass's t_s[0], as in the TaskData), the
+    distance driven along the row and the orchard's row spacing (left out where truth has none)."""
+    t0 = float(run_meta["start_unix_s"])
+    facts = {"started_at": t0, "ended_at": t0 + float(t_s[-1] - t_s[0]), "length_m": float(x_m[-1] - x_m[0])}
+    spacing = truth.get("config", {}).get("orchard", {}).get("row_spacing_m")
+    if spacing is not None:
+        facts["row_spacing_m"] = float(spacing)
+    return facts
+
+
 def write_pass(out: Path, label: str, t_s: np.ndarray, x_m: np.ndarray, section_litres: np.ndarray,
                truth: dict, run_meta: dict, area_m2: float, formats: tuple[str, ...]) -> TreeDoses:
     """Attribute one pass to the trees and write the asked formats into out/<label's slug>/."""
@@ -81,7 +93,8 @@ def write_pass(out: Path, label: str, t_s: np.ndarray, x_m: np.ndarray, section_
     lat = np.array([t["lat_deg"] for t in trees])
     lon = np.array([t["lon_deg"] for t in trees])
     meta = {"pass": label, "measured": "the plant's nozzle output per section, attributed to the tree whose "
-            "canopy extent along the row the nozzles were in", "volume": truth.get("volume_definition")}
+            "canopy extent along the row the nozzles were in", "volume": truth.get("volume_definition"),
+            **pass_facts(t_s, x_m, truth, run_meta)}
     if "geojson" in formats:
         doc = geojson(lat, lon, ext.side, np.array([t["index"] for t in trees]), ext.volume_m3, doses, meta)
         (folder / "trees.geojson").write_text(json.dumps(doc, allow_nan=False))

@@ -6,6 +6,13 @@
     sprayer farm serve --db DSN --accounts FILE [--port N] [--bind ADDR --expose ...]
                                                        the JSON API and the map page, behind the HMI's login
 
+    sprayer farm send asapplied FILE --logbook LOGBOOK --sprayer-id ID --block B --product P [--row R]
+    sprayer farm send treemap FILE --logbook LOGBOOK --sprayer-id ID --block B [--survey-id S]
+                                                       put a pass's as-applied map (out/demo/asapplied/<pass>/
+                                                       trees.geojson) or a survey's tree map (trees.geojson,
+                                                       trees.csv) into a gateway logbook's outbox: its farm
+                                                       link sends it (gateway/farmlink/files.py)
+
 DSN is a libpq connection string or URI (postgresql://user@host:port/db). The accounts FILE is the
 HMI's (gateway.accounts: the same names, passwords and roles); --admin NAME makes the first one
 when it has none, the password from SPRAYER_ADMIN_PASSWORD. Beyond loopback only with --expose,
@@ -13,6 +20,7 @@ always over TLS, as the HMI.
 """
 from __future__ import annotations
 
+import argparse
 import logging
 import signal
 import sys
@@ -99,6 +107,109 @@ def _serve(args) -> int:
     return 0
 
 
+def _when(text: str) -> float:
+    """Unix seconds, or an ISO 8601 time with its zone (2023-03-28T10:40:00Z)."""
+    import datetime
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    try:
+        t = datetime.datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: Unix seconds or an ISO 8601 time with its zone") from None
+    if t.tzinfo is None:
+        raise argparse.ArgumentTypeError(f"{text!r}: say the zone (Z for UTC, or +HH:MM)")
+    return t.timestamp()
+
+
+def open_logbook(path: str, sprayer: str):
+    """The gateway logbook's outbox (made there if the logbook never had a farm link). The file must
+    be a logbook already (a typo would make a new file no gateway reads), and a logbook whose outbox
+    holds messages of another sprayer id is refused: the broker's ACL lets each sprayer write only
+    its own topics, so they would never reach the farm."""
+    import sqlite3
+    from pathlib import Path
+
+    from gateway.farmlink.outbox import Outbox
+    file = Path(path)
+    if not file.is_file():
+        raise ValueError(f"--logbook {path}: no such file (the gateway's logbook, e.g. out/demo/logbook.sqlite)")
+    db = sqlite3.connect(f"{file.resolve().as_uri()}?mode=rw", uri=True, timeout=10.0)
+    try:
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    except sqlite3.DatabaseError as exc:
+        db.close()
+        raise ValueError(f"--logbook {path}: not an SQLite file ({exc})") from exc
+    if "flow_log" not in tables:
+        db.close()
+        raise ValueError(f"--logbook {path}: not a gateway logbook (no flow_log table)")
+    if "farm_outbox" in tables:
+        row = db.execute("SELECT topic FROM farm_outbox ORDER BY id DESC LIMIT 1").fetchone()
+        named = row[0].split("/")[2] if row else None
+        if named is not None and named != sprayer:
+            db.close()
+            raise ValueError(f"--sprayer-id {sprayer}: this logbook's farm link is sprayer {named!r} "
+                             f"(its outbox's newest message, {row[0]})")
+    return Outbox(db)
+
+
+def _send(args) -> int:
+    from gateway.farmlink.files import FileError, asapplied_from_geojson, treemap_from_file
+    from gateway.farmlink.messages import check_sprayer_id
+    from gateway.farmlink.recorder import FarmRecorder
+    try:
+        check_sprayer_id(args.sprayer_id)
+        if args.kind == "asapplied":
+            facts = {"started_at": args.started_at, "ended_at": args.ended_at, "length_m": args.length_m,
+                     "row_spacing_m": args.row_spacing_m}
+            built = asapplied_from_geojson(args.file, args.block, args.product, args.row, pass_id=args.pass_id,
+                                           facts=facts)
+            what = f"pass {built.body['pass_id']} ({len(built.body['trees'])} trees, {built.body['litres']:.2f} l)"
+        else:
+            built = treemap_from_file(args.file, args.block, survey_id=args.survey_id, surveyed_at=args.surveyed_at)
+            what = f"survey {built.body['survey_id']} ({len(built.body['trees'])} trees)"
+        outbox = open_logbook(args.logbook, args.sprayer_id)
+    except (FileError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        oid = FarmRecorder(args.sprayer_id, {}).record(outbox, built.kind, built.body)
+    finally:
+        outbox.db.close()
+    for note in built.notes:
+        print(f"note: {note}", flush=True)
+    print(f"{built.kind}: {what} of block {args.block}, sprayer {args.sprayer_id}: outbox id {oid} in {args.logbook}",
+          flush=True)
+    print("the gateway's farm link sends it: now if `sprayer gateway --farm ...` runs on this logbook, "
+          "else when it next starts", flush=True)
+    return 0
+
+
+def _add_send(sub) -> None:
+    s = sub.add_parser("send", help="put a pass's as-applied map or a survey's tree map into a logbook's outbox")
+    kinds = s.add_subparsers(dest="kind", metavar="KIND", required=True)
+    a = kinds.add_parser("asapplied", help="a pass's trees.geojson (sprayer demo: out/demo/asapplied/<pass>/)")
+    t = kinds.add_parser("treemap", help="a survey's trees.geojson or trees.csv (sprayer survey --out OUT)")
+    for p in (a, t):
+        p.add_argument("file", metavar="FILE")
+        p.add_argument("--logbook", required=True, metavar="LOGBOOK",
+                       help="the gateway's logbook (SQLite) whose farm link sends it")
+        p.add_argument("--sprayer-id", required=True, metavar="ID", help="the sprayer, as its gateway's --sprayer-id")
+        p.add_argument("--block", required=True, metavar="B")
+        p.set_defaults(func=_send)
+    a.add_argument("--product", required=True, metavar="P")
+    a.add_argument("--row", default=None, metavar="R")
+    a.add_argument("--pass-id", default=None, help="default: <pass label>-<start, UTC>-<8 hex of the file's sha256>")
+    for name, kind, what in (("--started-at", _when, "the pass's start"), ("--ended-at", _when, "its end"),
+                             ("--length-m", float, "the distance driven along the row (m)"),
+                             ("--row-spacing-m", float, "between row centre lines (m)")):
+        a.add_argument(name, type=kind, default=None, help=f"{what}, for a file that does not state it")
+    t.add_argument("--survey-id", default=None, help="default: <survey time, UTC>-<8 hex of the file's sha256>")
+    t.add_argument("--surveyed-at", type=_when, default=None,
+                   help="Unix s or ISO 8601 (default: the GeoJSON track's start, where it is UTC)")
+
+
 def register(subparsers) -> None:
     from sprayer.commands.hmi import add_access_options
     p = subparsers.add_parser("farm", help="the farm server: migrations, MQTT ingest, JSON API and map page")
@@ -120,3 +231,4 @@ def register(subparsers) -> None:
     add_access_options(s, "out/farm")
     s.set_defaults(func=_serve)
     s.add_argument("--seconds", type=float, default=None, help="stop after this many seconds (default: Ctrl-C)")
+    _add_send(sub)
