@@ -182,6 +182,9 @@ def asapplied_from_geojson(path: Path | str, block: str, product: str, row: str 
         litres = _number(path, f"{where}.properties.litres", p["litres"])
         dose = _number(path, f"{where}.properties.l_per_m3", p.get("l_per_m3"), nullable=True)
         assert volume is not None and litres is not None
+        for key, v in (("volume_m3", volume), ("litres", litres)):
+            if v < 0:
+                raise _fail(path, f"{where}.properties.{key}", f"{v:g} is negative")
         trees.append(AppliedTree(name, side, at[0], at[1], volume, litres, dose))
     info = PassInfo(pass_id, block, product, row, got["started_at"], got["ended_at"], got["length_m"],
                     got["row_spacing_m"])
