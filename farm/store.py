@@ -1,6 +1,8 @@
 """Writing checked messages (farm.messages) into the farm database: one set-based statement per kind
 and batch, each INSERT ... ON CONFLICT DO NOTHING on the contract's keys, so a replayed record
-inserts nothing. The caller owns the transaction (the ingest commits, then acknowledges)."""
+inserts nothing; a pass or a survey is also unique per (sprayer, pass_id) / (sprayer, survey_id)
+(migration 003), so one sent again under a new outbox id is a duplicate too.
+The caller owns the transaction (the ingest commits, then acknowledges)."""
 from __future__ import annotations
 
 import json

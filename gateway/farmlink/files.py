@@ -139,12 +139,12 @@ def asapplied_from_geojson(path: Path | str, block: str, product: str, row: str 
         if key in props:
             v = _number(path, f"properties.{key}", props[key])
             assert v is not None
-            if key in given and not math.isclose(given[key], v, rel_tol=1e-9, abs_tol=1e-6):  # type: ignore[arg-type]
+            if key in given and not math.isclose(given[key], v, rel_tol=1e-9, abs_tol=1e-6):
                 raise _fail(path, f"properties.{key}", f"the file says {v:g}, the option {given[key]:g}: "
                             f"leave the option out")
             got[key] = v
         elif key in given:
-            got[key] = float(given[key])  # type: ignore[arg-type]
+            got[key] = float(given[key])
     missing = [k for k in PASS_FACTS if k not in got]
     if missing:
         raise _fail(path, "properties", f"no {', '.join(missing)} (a file written before they were recorded): "

@@ -29,7 +29,7 @@ SETTINGS = PublisherSettings(window=20, reconnect_min_s=1, reconnect_max_s=1, st
 def logbook_flow(path) -> list[tuple[int, float]]:
     db = sqlite3.connect(str(path))
     try:
-        return [(s, l + r) for s, l, r in db.execute("SELECT seq, left_l, right_l FROM flow_log ORDER BY seq")]
+        return [(s, left + right) for s, left, right in db.execute("SELECT seq, left_l, right_l FROM flow_log ORDER BY seq")]
     finally:
         db.close()
 
