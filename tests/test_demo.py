@@ -111,3 +111,20 @@ def test_the_lidar_pass_sprays_the_dose_equation_9_predicts(demo):
     assert lidar["l_per_m3"] == pytest.approx(summary["dose_l_m3"], rel=0.15)
     conv = next(p for p in summary["passes"] if p["pass"] == "conventional")
     assert conv["l_per_m3"] > 2 * summary["dose_l_m3"]            # the fixed rate knows no dose
+
+
+def test_the_demo_s_as_applied_maps_are_farm_link_messages_without_options(demo):
+    from gateway.farmlink.files import asapplied_from_geojson
+    out, summary = demo
+    meta = json.loads((out / "run" / "run.json").read_text())
+    spacing = json.loads((out / "run" / "truth.json").read_text())["config"]["orchard"]["row_spacing_m"]
+    bodies = {p["pass"]: asapplied_from_geojson(out / "asapplied" / slug / "trees.geojson", "B1", "copper").body
+              for p, slug in zip(summary["passes"], ("conventional", "sensor_optical", "sensor_lidar", "sensor_map"))}
+    assert len({b["pass_id"] for b in bodies.values()}) == 4                 # each pass its own
+    for label, b in bodies.items():
+        assert b["started_at"] == meta["start_unix_s"] < b["ended_at"], label
+        # the pass drives the course (the track and a metre beyond it)
+        assert meta["track_length_m"] - 1.0 < b["length_m"] < meta["track_length_m"] + 1.5, label
+        assert b["area_m2"] == pytest.approx(b["length_m"] * spacing)
+        assert b["litres"] == pytest.approx(next(p["litres_nozzles"] for p in summary["passes"]
+                                                 if p["pass"] == label), abs=0.01)

@@ -28,6 +28,7 @@ from gateway.farmlink.messages import (AppliedTree, MappedTree, PassInfo, asappl
 from gateway.farmlink.schemas import problems
 
 SIDES = ("left", "right")
+SECTIONS = ("bottom", "middle", "top")          # a survey tree's volume by height, as gateway.geo.maps
 PASS_FACTS = ("started_at", "ended_at", "length_m", "row_spacing_m")
 UTC_CLOCK_FROM = 946_684_800.0       # 2000-01-01: a survey track's times before it count from the run's start
 
@@ -235,11 +236,11 @@ def _survey_geojson(path: Path, data: bytes) -> tuple[list[MappedTree], int, flo
         if at is None or p.get("placed") is False:
             unplaced += 1             # in a GNSS gap: not on the map (as gateway.farmlink.survey)
             continue
-        sections = [p.get(f"volume_{s}_m3") for s in ("bottom", "middle", "top")]
         volume = _number(path, f"{where}.properties.volume_m3", p.get("volume_m3"))
         height = _number(path, f"{where}.properties.height_m", p.get("height_m"), nullable=True)
-        secs = tuple(_number(path, f"{where}.properties.volume_{s}_m3", v) or 0.0
-                     for s, v in zip(("bottom", "middle", "top"), sections)) if any(v is not None for v in sections) else ()
+        keys = [f"volume_{s}_m3" for s in SECTIONS]
+        secs = tuple(_number(path, f"{where}.properties.{k}", p.get(k)) or 0.0 for k in keys) \
+            if any(k in p for k in keys) else ()
         assert volume is not None
         name = f"{row}-{index}" if row is not None else f"{side}-{index}"
         trees.append(MappedTree(name, side, None if row is None else str(row), at[0], at[1], volume, height, secs))
@@ -286,7 +287,7 @@ def _survey_csv(path: Path, data: bytes) -> tuple[list[MappedTree], int]:
         volume = _csv_float(path, f"{where}, volume_m3", r["volume_m3"])
         assert volume is not None
         height = _csv_float(path, f"{where}, height_m", r.get("height_m"), nullable=True)
-        cols = [f"volume_{s}_m3" for s in ("bottom", "middle", "top")]
+        cols = [f"volume_{s}_m3" for s in SECTIONS]
         secs = tuple(_csv_float(path, f"{where}, {c}", r[c]) or 0.0 for c in cols) if all(r.get(c) for c in cols) else ()
         row = r["row"] if block else None
         name = f"{row}-{index}" if block else f"{side}-{index}"
