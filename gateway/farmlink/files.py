@@ -155,7 +155,7 @@ def asapplied_from_geojson(path: Path | str, block: str, product: str, row: str 
     label = props.get("pass")
     if pass_id is None:
         if not isinstance(label, str) or not _slug(label):
-            raise _fail(path, "properties.pass", f"{label!r}: no pass label to name the pass by; give a pass id")
+            raise _fail(path, "properties.pass", f"{label!r}: no pass label to name the pass by: give --pass-id")
         pass_id = f"{_slug(label)}-{_stamp(got['started_at'])}-{_digest(data)}"
     trees: list[AppliedTree] = []
     names: set[str] = set()
