@@ -11,6 +11,7 @@ the ST statement it came from so that a run-time fault names file:line:col.
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -18,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_plc.runtime import helpers
-from sim_plc.runtime.names import collect_names, count_refs, has_return, loop_nesting, statement_count, invariant, may_overflow, real32
+from sim_plc.runtime.fold import Folder
+from sim_plc.runtime.names import (collect_names, count_refs, expanded_size, has_return, invariant, loop_nesting,
+                                    may_overflow, real32, return_in_loop)
 from sim_plc.runtime.values import copyinto, default_value, mkarr, setf, wrap_value
 from sim_plc.st import ast as A
 from sim_plc.st.model import Model
@@ -30,10 +33,13 @@ from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem
 GEN_FILENAME = "<soft-plc>"
 LOOP_LIMIT = 1_000_000      # iterations of one WHILE/REPEAT (or non-constant FOR) loop in one scan
 INLINE_DEPTH = 3            # FB bodies written into their callers, at most this deep
-INLINE_STATEMENTS = 400     # ... and at most this big (statements)
+INLINE_STATEMENTS = 60     # ... and at most this big (statements, with the bodies they inline)
 INLINE_LOOPS = 8            # ... while loops stay at most this deep (Python allows 20 nested blocks)
-LOCAL_REFS = 3             # a body keeps a variable it names this often (loops weighted) in a local
+LOCAL_REFS = 5             # a body keeps a variable it names this often a run (loops and branches weighted) in a local
+INT_TABLE_OFFSET = 32768    # _I2F[i + this]: an integer of 16 bits or fewer (INT, UINT, ...) as REAL
 FLAT_CHAIN_TERMS = 32       # a chain of this many operations is folded flat (Python nests at most 200)
+UNROLL_TRIPS = 8            # a FOR loop of constant bounds running at most this often is written out
+UNROLL_STATEMENTS = 160     # ... when its body, written that often, stays this small (statements)
 
 
 @dataclass
@@ -54,6 +60,14 @@ class _Gen:
         self.tmp = 0
         self.diags: list[Diagnostic] = []
         self.libm: set[tuple[str, str, int]] = set()      # (name in the code, IEC function, bits)
+        self.int_table = False                              # the code converts 16-bit integers to REAL
+        self.known: dict[str, int] = {}     # integer variables of known value here: an unrolled loop's, a constant input
+        self.truth = False                  # the expression being written is only tested for truth
+        self.ret_break = False              # RETURN leaves an inlined body's one-pass loop: a break
+        self.cmp_truth = False              # ... as seen by the comparison being written
+        self.const_values: dict[str, object] = {"_F32_1": np.float32(1.0), "_I2F": _int_table()}
+        self.folder = Folder(self.const_values)
+        self.ex_depth = 0                   # expressions being written inside one another
 
     # ------------------------------------------------------------ output
     def emit(self, ind: int, text: str) -> None:
@@ -67,8 +81,22 @@ class _Gen:
     def const_name(self, value, kind: str) -> str:
         key = (kind, repr(value))
         if key not in self.consts:
-            self.consts[key] = f"_K{len(self.consts)}"
+            name = self.consts[key] = f"_K{len(self.consts)}"
+            self.const_values[name] = np.float32(value) if kind == "f32" else value
         return self.consts[key]
+
+    def folded_code(self, v) -> str | None:
+        """The code of a folded constant's value, of the type the scan would compute (None: none)."""
+        t = type(v)
+        if t is bool or t is np.bool_:
+            return "True" if v else "False"
+        if t is int:
+            return repr(v) if v >= 0 else f"({v})"
+        if t is np.float32 and math.isfinite(v):
+            return self.const_name(float(v), "f32")
+        if t is float and math.isfinite(v):
+            return f"({v!r})" if math.copysign(1.0, v) < 0 else repr(v)
+        return None
 
     def fail(self, span: A.Span, msg: str):
         self.diags.append(Diagnostic.at(span, msg))
@@ -87,6 +115,8 @@ class _Gen:
                 v = (not inner) if isinstance(inner, bool) else ~inner
             else:
                 v = inner
+        elif isinstance(e, A.Name) and e.name.upper() in self.known:
+            v = self.known[e.name.upper()]
         elif isinstance(e, A.Name):
             sym = e.sym
             if isinstance(sym, EnumT):
@@ -196,6 +226,7 @@ class _Gen:
         collect_names(info.pou.body, used, assigned)
         own = {k: v for k, v in info.vars.items() if v.section != "VAR_EXTERNAL"}
         self.inline = self.pou_constants(info)
+        self.known = {}
         self.self_code, self.prefix = "self", "v_"
         self.loop_depth = self.inline_depth = 0
         self.span = info.pou.span
@@ -260,34 +291,107 @@ class _Gen:
         return out
 
     def can_inline(self, pou: PouInfo) -> bool:
-        """An FB body is written into its caller (no call, no locals to load and store) when it
-        has no RETURN, is small, and the loops it adds stay well inside Python's 20 nested blocks."""
+        """An FB body is written into its caller (no call) when it has no RETURN inside a loop (one
+        outside any is a break out of a one-pass loop around the body), is small with the bodies it
+        inlines in turn (so a caller's locals stay few: past 256 each costs an extra instruction),
+        and its loops and try blocks stay well inside Python's 20 nested blocks."""
         body = pou.pou.body
         return (self.inline_depth < INLINE_DEPTH and pou.kind == "FUNCTION_BLOCK"
-                and statement_count(body) <= INLINE_STATEMENTS and not has_return(body)
-                and self.loop_depth + loop_nesting(body) <= INLINE_LOOPS)
+                and expanded_size(body) <= INLINE_STATEMENTS and not return_in_loop(body)
+                and self.loop_depth + self.inline_depth + loop_nesting(body) + has_return(body) <= INLINE_LOOPS)
 
-    def inline_call(self, pou: PouInfo, inst: str, ind: int) -> None:
-        saved = (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span)
+    def inline_call(self, pou: PouInfo, inst: str, ind: int, given: dict[str, str]) -> dict[str, str]:
+        """The FB's body in place, the variables it names often in locals (its elementary inputs
+        given straight to them), written back to the instance at the end; returns the locals."""
+        saved = (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span, self.known,
+                 self.ret_break)
         alias = self.new_tmp()
         self.emit(ind, f"{alias} = {inst}")
-        self.info, self.inline, self.safe = pou, self.pou_constants(pou), {}
+        self.info, self.inline, self.safe, self.known = pou, self.pou_constants(pou), {}, {}
         self.self_code, self.prefix, self.local = alias, f"v{alias}_", set()
         self.inline_depth += 1
-        for k, v in pou.vars.items():
-            if v.section == "VAR_TEMP" and k not in self.inline:
+        body = pou.pou.body
+        used, assigned = set(), set()
+        collect_names(body, used, assigned)
+        for k, code in given.items():
+            # an input given a constant the body never changes is that constant throughout it
+            if k not in assigned and _CONST_CODE.fullmatch(code):
+                self.emit(ind, f"{alias}.{k} = {code}")
+                self.inline[k] = code
+                if _INT_CODE.fullmatch(code):
+                    self.known[k] = int(code)
+        refs = count_refs(body)
+        stores = []
+        for k in sorted(used | assigned | set(given)):
+            v = pou.vars[k] if k in pou.vars else None
+            if v is None or v.section == "VAR_EXTERNAL" or k in self.inline:
+                continue
+            if v.section == "VAR_TEMP":
                 self.local.add(k)
                 self.emit(ind, f"{self.prefix}{k} = {self.init_code(v.type, v.init, pou.vars)}")
-        self.block(pou.pou.body, ind)
+                continue
+            if refs[k] < LOCAL_REFS and not (k in given and k not in assigned and k in used):
+                if k in given:
+                    self.emit(ind, f"{alias}.{k} = {given[k]}")
+                continue
+            self.local.add(k)
+            if k in given and k not in assigned:
+                # the instance takes the input now, as in C, and the body reads the local: a
+                # local costs nothing here, so even an input read once is read from one
+                self.emit(ind, f"{self.prefix}{k} = {alias}.{k} = {given[k]}")
+                continue
+            self.emit(ind, f"{self.prefix}{k} = {given[k] if k in given else f'{alias}.{k}'}")
+            if k in given or (k in assigned and isinstance(v.type, (Elem, EnumT))):
+                stores.append(f"{alias}.{k} = {self.prefix}{k}")
+        self.ret_break = has_return(body)
+        if stores:
+            self.emit(ind, "try:")
+            self.inline_body(body, ind + 1)
+            self.span = pou.pou.span
+            self.emit(ind, "finally:")
+            for line in stores:
+                self.emit(ind + 1, line)
+        else:
+            self.inline_body(body, ind)
+        out = {k: f"{self.prefix}{k}" for k in self.local}
         self.inline_depth -= 1
-        self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span = saved
+        (self.info, self.inline, self.safe, self.local, self.self_code, self.prefix, self.span, self.known,
+         self.ret_break) = saved
+        return out
+
+    def inline_body(self, body: list[A.Stmt], ind: int) -> None:
+        if not self.ret_break:
+            self.block(body, ind)
+            return
+        self.emit(ind, "while True:")       # one pass; a RETURN breaks out of it
+        self.block(body, ind + 1)
+        self.span = None
+        self.emit(ind + 1, "break")
 
     def block(self, stmts: list[A.Stmt], ind: int) -> None:
+        """Statements in sequence. An integer variable given a value of known bounds by one of them
+        and not assigned by those after it keeps those bounds for the rest of the sequence: indexes
+        and arithmetic on it there need no checks."""
+        after: list[set[str]] = [set() for _ in stmts]
+        later: set[str] = set()
+        for i in range(len(stmts) - 1, -1, -1):
+            after[i] = set(later)
+            collect_names(stmts[i:i + 1], set(), later)
         n = len(self.lines)
-        for s in stmts:
+        added = []
+        for i, s in enumerate(stmts):
             self.stmt(s, ind)
+            if isinstance(s, A.Assign) and isinstance(s.target, A.Name):
+                key = s.target.name.upper()
+                v = self.info.vars.get(key)
+                if v is not None and v.section != "VAR_EXTERNAL" and key not in after[i] and key not in self.safe \
+                        and self.fits(s.value, v.type) and (r := self.int_range(s.value)) is not None:
+                    self.safe[key] = r
+                    added.append(key)
         if len(self.lines) == n:
             self.emit(ind, "pass")
+        for key in added:
+            self.safe.pop(key, None)
 
     def stmt(self, s: A.Stmt, ind: int) -> None:
         self.span = s.span
@@ -302,7 +406,7 @@ class _Gen:
         elif isinstance(s, A.If):
             for i, (cond, body) in enumerate(s.branches):
                 self.span = cond.span if i else s.span
-                self.emit(ind, f"{'if' if i == 0 else 'elif'} {self.ex(cond)}:")
+                self.emit(ind, f"{'if' if i == 0 else 'elif'} {self.cond(cond)}:")
                 self.block(body, ind + 1)
             if s.else_body:
                 self.emit(ind, "else:")
@@ -335,7 +439,7 @@ class _Gen:
         elif isinstance(s, A.While):
             self.loop_depth += 1
             guard = self.loop_guard(ind)
-            self.emit(ind, f"while {self.ex(s.cond)}:")
+            self.emit(ind, f"while {self.cond(s.cond)}:")
             self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
             self.loop_depth -= 1
@@ -346,10 +450,12 @@ class _Gen:
             self.emit_guard(guard, ind + 1)
             self.block(s.body, ind + 1)
             self.span = s.cond.span
-            self.emit(ind + 1, f"if {self.ex(s.cond)}:")
+            self.emit(ind + 1, f"if {self.cond(s.cond)}:")
             self.emit(ind + 2, "break")
             self.loop_depth -= 1
         elif isinstance(s, A.Exit):
+            self.emit(ind, "break")
+        elif isinstance(s, A.Return) and self.ret_break:
             self.emit(ind, "break")
         elif isinstance(s, A.Return):
             self.emit(ind, f"return v_{self.info.key}" if self.is_function else "return")
@@ -374,24 +480,29 @@ class _Gen:
         used, assigned = set(), set()
         collect_names(s.body, used, assigned)
         step = self.const_int(s.step) if s.step is not None else 1
-        start_c, end_c = self.const_int(s.start), self.const_int(s.end)
+        if self.unroll(s, key, var, vt, step, assigned, ind):
+            return
         bounds_fixed = (key not in assigned and step not in (None, 0) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
         if bounds_fixed:
             lo_t, hi_t = self.new_tmp(), self.new_tmp()
             self.emit(ind, f"{lo_t} = {self.ex(s.start)}")
             self.emit(ind, f"{hi_t} = {self.ex(s.end)}")
-            if start_c is not None and end_c is not None:
-                self.safe[key] = (start_c, end_c) if step > 0 else (end_c, start_c)
+            rs, re_ = self.int_range(s.start), self.int_range(s.end)
+            if rs is not None and re_ is not None:
+                self.safe[key] = (rs[0], re_[1]) if step > 0 else (re_[0], rs[1])
             stop = f"{hi_t} + 1" if step > 0 else f"{hi_t} - 1"
             self.emit(ind, f"for {var} in range({lo_t}, {stop}, {step}):")
             self.block(s.body, ind + 1)
-            self.safe.pop(key, None)
+            last = self.safe.pop(key, None)
             # as C's for loop: the variable ends one step past the bound, or at the start if it never ran
             ran = f"{lo_t} <= {hi_t}" if step > 0 else f"{lo_t} >= {hi_t}"
             self.span = s.span
             self.emit(ind, "else:")
-            self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {step}', vt)} if {ran} else {lo_t}")
+            past = f"{var} + {step}"
+            if not (last and isinstance(vt, Elem) and vt.lo <= last[0] + step and last[1] + step <= vt.hi):
+                past = self.wrap(past, vt)
+            self.emit(ind + 1, f"{var} = {past} if {ran} else {lo_t}")
             return
         stp = self.store(s.step, vt) if s.step is not None else "1"
         st = self.new_tmp()
@@ -403,6 +514,40 @@ class _Gen:
         self.block(s.body, ind + 1)
         self.span = s.span
         self.emit(ind + 1, f"{var} = {self.wrap(f'{var} + {st}', vt)}")
+
+    def unroll(self, s: A.For, key: str, var: str, vt, step, assigned: set, ind: int) -> bool:
+        """A FOR loop of constant bounds and a few runs is written out, once per value of its
+        variable, that value written in place of the variable (indexes and shifts by it fold);
+        the variable still takes each value, and the one past the end, as the loop gives it."""
+        v = self.info.vars.get(key)
+        if (step in (None, 0) or key in assigned or v is None or v.section not in ("VAR", "VAR_TEMP")
+                or not isinstance(vt, Elem) or _exits(s.body)):
+            return False
+        ends = [self.const_int(x) if (r := self.int_range(x)) is None or r[0] != r[1] else r[0] for x in (s.start, s.end)]
+        if None in ends:
+            return False
+        values = range(ends[0], ends[1] + (1 if step > 0 else -1), step)
+        if len(values) > UNROLL_TRIPS or len(values) * expanded_size(s.body) > UNROLL_STATEMENTS:
+            return False
+        old_safe, old_known = self.safe.get(key), self.known.get(key)
+        for k in values:
+            # the body reads the variable as the constant k (a VAR_IN_OUT would count as assigning
+            # it, and then the loop is not written out): only its last value is stored, unless it
+            # is RETAIN (a fault in the loop would leave a restart another value)
+            if v.retain:
+                self.span = s.span
+                self.emit(ind, f"{var} = {k}")
+            self.safe[key], self.known[key] = (k, k), k
+            self.block(s.body, ind)
+        self.safe.pop(key, None)
+        self.known.pop(key, None)
+        if old_safe is not None:
+            self.safe[key] = old_safe
+        if old_known is not None:
+            self.known[key] = old_known
+        self.span = s.span
+        self.emit(ind, f"{var} = {wrap_value(values[-1] + step, vt) if values else ends[0]}")
+        return True
 
     def loop_guard(self, ind: int) -> str:
         """Unbounded loops count their iterations: a runaway loop faults instead of hanging the scan."""
@@ -432,23 +577,27 @@ class _Gen:
             return
         inst = self.name_code(callee.instance.key, c.span, callee.instance)
         pou = callee.pou
-        post = []
+        inline = self.can_inline(pou)
+        post, given = [], {}
         for a in c.args:
             p = pou.vars[a.name.upper()]
             if p.section == "VAR_OUTPUT":
-                post.append(f"{self.ex(a.value)} = {inst}.{p.key}")
+                post.append((self.ex(a.value), p.key))
             elif p.section == "VAR_IN_OUT":
                 self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
                 if isinstance(p.type, (Elem, EnumT)):
-                    post.insert(0, f"{self.ex(a.value)} = {inst}.{p.key}")
+                    post.insert(0, (self.ex(a.value), p.key))
+            elif inline and isinstance(p.type, (Elem, EnumT)):
+                given[p.key] = self.store(a.value, p.type)
             else:
                 self.emit(ind, f"{inst}.{p.key} = {self.store(a.value, p.type)}")
-        if self.can_inline(pou):
-            self.inline_call(pou, inst, ind)
+        local: dict[str, str] = {}
+        if inline:
+            local = self.inline_call(pou, inst, ind, given)
         else:
             self.emit(ind, f"B_{pou.key}({inst})")
-        for line in post:
-            self.emit(ind, line)
+        for target, key in post:
+            self.emit(ind, f"{target} = {local.get(key) or f'{inst}.{key}'}")
 
     # ------------------------------------------------------------ expressions
     def wrap(self, code: str, t) -> str:
@@ -460,9 +609,69 @@ class _Gen:
             return f"(({code}) & {m})"
         return code
 
+    def int_range(self, e: A.Expr) -> tuple[int, int] | None:
+        """Bounds of an integer expression's value where C computes it without wrapping at any
+        step (each step inside C's int, or inside its own type from 32 bits on), else None."""
+        t = e.rtype
+        if not (isinstance(t, Elem) and t.category in ("INT", "BIT")):
+            return None
+        r: tuple[int, int] | None = None
+        if isinstance(e, A.Literal):
+            r = (e.value, e.value) if isinstance(e.value, int) and not isinstance(e.value, bool) else None
+        elif isinstance(e, A.Name):
+            key = e.name.upper()
+            c = self.const_int(e) if key in self.inline else None
+            r = self.safe.get(key) or ((c, c) if c is not None else None)
+            if r is None and t is not ANY_INT:
+                r = (t.lo, t.hi)
+        elif isinstance(e, (A.Member, A.Index)):
+            r = None if t is ANY_INT else (t.lo, t.hi)
+        elif isinstance(e, A.Unary) and e.op == "-":
+            a = self.int_range(e.operand)
+            r = (-a[1], -a[0]) if a else None
+        elif isinstance(e, A.Binary) and e.op in ("+", "-", "*"):
+            a, b = self.int_range(e.left), self.int_range(e.right)
+            if a and b:
+                if e.op == "+":
+                    r = (a[0] + b[0], a[1] + b[1])
+                elif e.op == "-":
+                    r = (a[0] - b[1], a[1] - b[0])
+                else:
+                    p = [x * y for x in a for y in b]
+                    r = (min(p), max(p))
+        elif isinstance(e, A.Binary) and e.op == "MOD" and (m := self.const_int(e.right)) is not None and m > 0:
+            a = self.int_range(e.left)           # C's %: the sign of the dividend
+            r = (0 if a and a[0] >= 0 else -(m - 1), min(a[1], m - 1) if a and a[1] >= 0 else (0 if a else m - 1))
+        elif isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("MIN", "MAX", "LIMIT"):
+            rs = [self.int_range(a.value) for a in e.args]
+            if all(rs):
+                los, his = [x[0] for x in rs], [x[1] for x in rs]
+                if e.sym.name == "MIN":
+                    r = (min(los), min(his))
+                elif e.sym.name == "MAX":
+                    r = (max(los), max(his))
+                elif len(rs) == 3:                 # MN where IN <= MN, else MIN(IN, MX)
+                    (mn, x, mx) = rs
+                    low = (min(x[0], mx[0]), min(x[1], mx[1]))
+                    if x[0] > mn[1]:
+                        r = low
+                    elif x[1] <= mn[0]:
+                        r = mn
+                    else:
+                        r = (min(mn[0], low[0]), max(mn[1], low[1]))
+        if r is None:
+            return None
+        lo, hi = (t.lo, t.hi) if t.bits >= 32 and t is not ANY_INT else (-(1 << 31), (1 << 31) - 1)
+        return r if lo <= r[0] and r[1] <= hi else None
+
+    def fits(self, e: A.Expr, t) -> bool:
+        """True when e's value certainly lies in t's range: no wrap is needed where C casts it."""
+        r = self.int_range(e)
+        return r is not None and isinstance(t, Elem) and t.lo <= r[0] and r[1] <= t.hi
+
     def store(self, e: A.Expr, t) -> str:
         code = self.ex(e)
-        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e):
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e) and not self.fits(e, t):
             return self.wrap(code, t)
         if isinstance(t, Elem) and t.category == "REAL" and t.bits == 64 and e.rtype is not t:
             return f"float({code})"
@@ -471,6 +680,8 @@ class _Gen:
     def name_code(self, key: str, span: A.Span, sym: VarInfo | None = None) -> str:
         if key in self.inline:
             return self.inline[key]
+        if key in self.known:           # never a target: known variables are ones the code does not assign
+            return str(self.known[key])
         v = self.info.vars.get(key)
         if v is not None and v.section != "VAR_EXTERNAL":
             return f"{self.prefix}{key}" if self.is_function or key in self.local else f"{self.self_code}.{key}"
@@ -526,7 +737,7 @@ class _Gen:
         """An argument as MatIEC passes it: cast to the parameter's type ((INT)(a + b) wraps)."""
         code = self.ex(e)
         t = e.rtype
-        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e):
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and may_overflow(e) and not self.fits(e, t):
             return self.wrap(code, t)
         return code
 
@@ -535,18 +746,58 @@ class _Gen:
         are not promoted, so their arithmetic wraps at their width (UDINT 0 - 1 > 0)."""
         code = self.ex(e)
         t = e.rtype
-        if isinstance(t, Elem) and t.category in ("INT", "BIT") and t.bits >= 32 and may_overflow(e):
+        if isinstance(t, Elem) and t.category in ("INT", "BIT") and t.bits >= 32 and may_overflow(e) and not self.fits(e, t):
             return self.wrap(code, t)
         return code
 
+    def cond(self, e: A.Expr) -> str:
+        """A condition: only its truth counts, so a REAL comparison's numpy bool_ may stay one."""
+        self.truth = True
+        try:
+            return self.ex(e)
+        finally:
+            self.truth = False
+
     def ex(self, e: A.Expr) -> str:
+        truth = self.truth
+        if not truth and _real_test(e):
+            # an AND / OR of REAL comparisons as a value: tested for truth, made a bool once
+            self.truth = True
+            try:
+                return f"(True if {self.ex(e)} else False)"
+            finally:
+                self.truth = False
+        # AND, OR and NOT of BOOLs test their operands for truth alone; any other operator wants values
+        self.truth = truth and ((isinstance(e, A.Binary) and e.op in ("AND", "&", "OR") or
+                                 isinstance(e, A.Unary) and e.op == "NOT") and e.rtype is ELEMENTARY["BOOL"])
+        self.cmp_truth = truth
+        self.ex_depth += 1
+        try:
+            code = self.ex_value(e)
+        finally:
+            self.truth = truth
+            self.ex_depth -= 1
+        # constant parts folded once, for the whole expression (not again for each part)
+        return self.folder.fold(code, self.folded_code) if self.ex_depth == 0 else code
+
+    def ex_value(self, e: A.Expr) -> str:
         if isinstance(e, A.Literal):
             return self.literal(e)
         if isinstance(e, A.Binary) and self.in_double(e):
+            # REAL op a literal that REAL holds exactly: C's double result rounded to REAL is the
+            # REAL operation's (both round correctly, and double has more than twice the bits)
+            left, right = _f32_exact_literal(e.left), _f32_exact_literal(e.right)
+            if left is not None and right is None and not self.in_double(e.right):
+                return f"({self.const_name(left, 'f32')} {e.op} {self.ex(e.right)})"
+            if right is not None and left is None and not self.in_double(e.left):
+                return f"({self.ex(e.left)} {e.op} {self.const_name(right, 'f32')})"
             return f"(_F32_1 * {self.exd(e)})"
         if isinstance(e, A.Name):
             if isinstance(e.sym, EnumT):
                 return str(e.sym.index(e.name))
+            r = self.safe.get(e.name.upper())
+            if r is not None and r[0] == r[1]:      # given one value here and not assigned again
+                return str(r[0]) if r[0] >= 0 else f"({r[0]})"
             return self.name_code(e.name.upper(), e.span)
         if isinstance(e, A.Member):
             return f"{self.ex(e.obj)}.{e.member.upper()}"
@@ -581,12 +832,15 @@ class _Gen:
         if c is not None:
             return str(c - lo)
         code = self.ex(i)
-        if isinstance(i, A.Name) and i.name.upper() in self.safe:
-            slo, shi = self.safe[i.name.upper()]
-            if lo <= slo and shi <= hi:
-                return code if lo == 0 else f"{code} - {lo}"
+        r = self.int_range(i)
+        if r is not None and lo <= r[0] and r[1] <= hi:
+            return code if lo == 0 else f"{code} - {lo}"
         if isinstance(i, A.Name):
             off = f"{code} - {lo}" if lo else code
+            if r is not None and r[1] <= hi:
+                return f"{off} if {code} >= {lo} else oob({code}, {lo}, {hi})"
+            if r is not None and r[0] >= lo:
+                return f"{off} if {code} <= {hi} else oob({code}, {lo}, {hi})"
             return f"{off} if {lo} <= {code} <= {hi} else oob({code}, {lo}, {hi})"
         return f"chk({code}, {lo}, {hi})"
 
@@ -611,6 +865,7 @@ class _Gen:
         return f"fold_add(({', '.join(parts)},))"
 
     def binary(self, e: A.Binary) -> str:
+        truth = self.cmp_truth      # read before the operands' code is written (which sets it anew)
         op = e.op
         if op in ("+", "-", "*") and (flat := self.flat_chain(e, self.ex)) is not None:
             return flat
@@ -625,10 +880,12 @@ class _Gen:
             if real32(lt) and (self.in_double(e.left) or self.in_double(e.right)):
                 lit = _f32_exact_literal(e.right)
                 if lit is not None and not self.in_double(e.left):
-                    return f"(not not ({a} {pyop} {lit}))"
+                    c = f"({a} {pyop} {self.const_name(lit, 'f32')})"
+                    return c if truth else f"(True if {c} else False)"
                 return f"({self.exd(e.left)} {pyop} {self.exd(e.right)})"
             if cat == "REAL" and isinstance(lt, Elem) and lt.bits == 32:
-                return f"(not not ({a} {pyop} {b}))"     # numpy's bool_ -> a Python bool
+                c = f"({a} {pyop} {b})"
+                return c if truth else f"(True if {c} else False)"     # numpy's bool_ -> a Python bool
             return f"({a} {pyop} {b})"
         if op in ("AND", "&", "OR", "XOR"):
             if lt is ELEMENTARY["BOOL"]:
@@ -693,6 +950,9 @@ class _Gen:
             mn, x, mx = codes
             if _plain(x):
                 return f"(({x} if {x} < {mx} else {mx}) if {x} > {mn} else {mn})"
+            if _plain(mn) and _plain(mx):
+                t = self.new_tmp()
+                return f"(({t} if {t} < {mx} else {mx}) if ({t} := {x}) > {mn} else {mn})"
             return f"limit({mn}, {x}, {mx})"
         if key == "SEL":
             return f"({codes[2]} if {codes[0]} else {codes[1]})"
@@ -705,6 +965,9 @@ class _Gen:
         if key in ("SHL", "SHR", "ROL", "ROR"):
             bits = at.bits
             if key == "SHL":
+                x, n = self.int_range(vals[0]), self.int_range(vals[1])
+                if x and n and x[0] >= 0 and 0 <= n[0] and n[1] < 32 and (x[1] << n[1]) <= at.hi:
+                    return f"({codes[0]} << {codes[1]})"
                 return self.wrap(f"{codes[0]} << {codes[1]}", at)
             if key == "SHR":
                 return f"({codes[0]} >> {codes[1]})"
@@ -714,7 +977,11 @@ class _Gen:
         if key == "CONCAT":
             return f"({' + '.join(codes)})"
         src, dst = key.split("_TO_", 1)
-        return self.convert(codes[0], ELEMENTARY[src], ELEMENTARY[dst])
+        s, d = ELEMENTARY[src], ELEMENTARY[dst]
+        if s.category in ("INT", "BIT") and d.category == "REAL" and (c := self.const_int(vals[0])) is not None \
+                and s.lo <= c <= s.hi and abs(c) < 1 << 53:    # a constant (an unrolled loop's index) as REAL
+            return self.const_name(float(np.float32(c)), "f32") if d.bits == 32 else repr(float(c))
+        return self.convert(codes[0], s, d)
 
     def convert(self, c: str, s: Elem, d: Elem) -> str:
         sc, dc = s.category, d.category
@@ -739,6 +1006,14 @@ class _Gen:
                 inner = f"str_to_float({c})"
             else:
                 inner = f"float({c})"
+            if d.bits == 32 and sc in ("INT", "BIT") and s.bits <= 16:
+                self.int_table = True
+                return f"_I2F[{c} + {INT_TABLE_OFFSET}]"
+            if d.bits == 32 and sc in ("INT", "BIT") and _plain(c):
+                # a wider integer (a DINT of counts) is mostly in the table's range: exact there too
+                self.int_table = True
+                return (f"(_I2F[{c} + {INT_TABLE_OFFSET}] if {-INT_TABLE_OFFSET} <= {c} <= 65535 "
+                        f"else _F32_1 * float({c}))")
             if d.bits == 32:
                 return c if s is d else f"(_F32_1 * {inner})"
             return inner
@@ -759,6 +1034,16 @@ class _Gen:
         return c
 
 
+_time_to_real = functools.lru_cache(maxsize=4096)(helpers.time_to_real)
+
+
+@functools.cache
+def _int_table() -> list:
+    return helpers.int16_to_real()
+
+
+_INT_CODE = re.compile(r"-?[0-9]+")
+_CONST_CODE = re.compile(r"-?[0-9]+|_K[0-9]+|True|False")      # code of a constant: an integer, a REAL's name, a BOOL
 _PLAIN = re.compile(r"[A-Za-z_][A-Za-z_0-9.]*|-?[0-9.]+(e-?[0-9]+)?")
 
 
@@ -768,13 +1053,37 @@ def _plain(code: str) -> bool:
     return _PLAIN.fullmatch(code) is not None
 
 
-def _f32_exact_literal(e: A.Expr) -> str | None:
-    """An untyped REAL literal (a C double) that float32 holds exactly, as Python code: comparing
+def _real_test(e: A.Expr) -> bool:
+    """An AND / OR of BOOLs with a REAL comparison among its operands (numpy's bool_ in it)."""
+    if not (isinstance(e, A.Binary) and e.op in ("AND", "&", "OR") and e.rtype is ELEMENTARY["BOOL"]):
+        return False
+
+    def real_cmp(x: A.Expr) -> bool:
+        if isinstance(x, A.Binary) and x.op in ("AND", "&", "OR") and x.rtype is ELEMENTARY["BOOL"]:
+            return real_cmp(x.left) or real_cmp(x.right)
+        return isinstance(x, A.Binary) and x.op in ("=", "<>", "<", "<=", ">", ">=") and real32(x.left.rtype)
+    return real_cmp(e)
+
+
+def _exits(stmts) -> bool:
+    """True when an EXIT in stmts leaves their loop (not one nested inside them)."""
+    for s in stmts:
+        if isinstance(s, A.Exit):
+            return True
+        if isinstance(s, (A.If, A.Case)):
+            if any(_exits(b) for b in ([b for _, b in s.branches] + [s.else_body or []] if isinstance(s, A.If)
+                                       else [cl.body for cl in s.clauses] + [s.else_body or []])):
+                return True
+    return False
+
+
+def _f32_exact_literal(e: A.Expr) -> float | None:
+    """The value of an untyped REAL literal (a C double) that float32 holds exactly: comparing
     a REAL with it in float32 or in double gives the same answer."""
     if isinstance(e, A.Literal) and e.kind == "real" and not e.type_prefix:
         v = float(e.value)
         if math.isfinite(v) and float(np.float32(v)) == v:
-            return repr(v)
+            return v
     return None
 
 
@@ -813,10 +1122,13 @@ def _compile(model: Model) -> Compiled:
     }
     for fn, key, bits in g.libm:
         ns[fn] = helpers.real_function(key, bits)
+    if g.int_table:
+        ns["_I2F"] = helpers.int16_to_real()
     for name in ("fold_add", "fold_mul", "idiv", "imod", "fdiv", "limit", "real_to_int", "real_to_uint", "trunc",
-                 "time_to_int", "time_to_real", "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float",
+                 "time_to_int", "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float",
                  "loop_limit"):
         ns[name] = getattr(helpers, name)
+    ns["time_to_real"] = _time_to_real          # a scan clock converts the same few intervals every scan
     code = compile(source, GEN_FILENAME, "exec")
     exec(code, ns)
     ns["G"] = ns["C__GLOBALS"]()

@@ -26,8 +26,12 @@ def may_overflow(e: A.Expr) -> bool:
     return False
 
 
+PURE_STD = ("MIN", "MAX", "LIMIT", "ABS", "SEL", "MOVE")     # standard functions of their arguments alone
+
+
 def invariant(e: A.Expr, assigned: set[str]) -> bool:
-    """True when e only reads literals and local variables the loop body never assigns."""
+    """True when e only reads literals and local variables the loop body never assigns (through
+    operators and the standard functions of their arguments alone)."""
     if isinstance(e, A.Literal):
         return True
     if isinstance(e, A.Name):
@@ -36,6 +40,8 @@ def invariant(e: A.Expr, assigned: set[str]) -> bool:
         return invariant(e.operand, assigned)
     if isinstance(e, A.Binary):
         return invariant(e.left, assigned) and invariant(e.right, assigned)
+    if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in PURE_STD:
+        return all(not a.output and invariant(a.value, assigned) for a in e.args)
     return False
 
 
@@ -107,11 +113,13 @@ def collect_names(stmts, used: set, assigned: set) -> None:
 
 
 LOOP_WEIGHT = 8     # a reference inside a loop counts as this many
+BRANCH_WEIGHT = 0.5  # ... inside an IF or CASE branch as this many (the branch may not run)
 
 
-def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
-    """How often the generated code of stmts names each variable (upper case), a loop's body
-    weighted: what decides whether a body keeps a variable in a local or uses the attribute."""
+def count_refs(stmts, weight: float = 1.0, out: Counter | None = None) -> Counter:
+    """How often the generated code of stmts names each variable (upper case) per run, a loop's
+    body weighted up and a branch's down: what decides whether a body keeps a variable in a
+    local (loaded and stored once per run) or uses the attribute."""
     out = Counter() if out is None else out
 
     def expr(e, w):
@@ -136,6 +144,7 @@ def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
             for a in e.args:
                 expr(a.value, w)
 
+    branch = weight * BRANCH_WEIGHT
     for s in stmts:
         if isinstance(s, A.Assign):
             expr(s.target, weight)
@@ -145,8 +154,8 @@ def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
         elif isinstance(s, A.If):
             for c, b in s.branches:
                 expr(c, weight)
-                count_refs(b, weight, out)
-            count_refs(s.else_body or [], weight, out)
+                count_refs(b, branch, out)
+            count_refs(s.else_body or [], branch, out)
         elif isinstance(s, A.Case):
             expr(s.subject, weight)
             for cl in s.clauses:
@@ -156,8 +165,8 @@ def count_refs(stmts, weight: int = 1, out: Counter | None = None) -> Counter:
                         expr(lab.high, weight)
                     else:
                         expr(lab, weight)
-                count_refs(cl.body, weight, out)
-            count_refs(s.else_body or [], weight, out)
+                count_refs(cl.body, branch, out)
+            count_refs(s.else_body or [], branch, out)
         elif isinstance(s, (A.For, A.While, A.Repeat)):
             inner = weight * LOOP_WEIGHT
             if isinstance(s, A.For):
@@ -180,12 +189,29 @@ def _children(s) -> list[list]:
     return []
 
 
-def statement_count(stmts) -> int:
-    return sum(1 + sum(statement_count(b) for b in _children(s)) for s in stmts)
+def expanded_size(stmts) -> int:
+    """Statements with the bodies of the FBs they call counted in (what inlining writes out)."""
+    n = 0
+    for s in stmts:
+        n += 1 + sum(expanded_size(b) for b in _children(s))
+        if isinstance(s, A.CallStmt) and isinstance(s.call.sym, Callee) and s.call.sym.kind == "fb" and s.call.sym.pou:
+            n += expanded_size(s.call.sym.pou.pou.body)
+    return n
 
 
 def has_return(stmts) -> bool:
     return any(isinstance(s, A.Return) or any(has_return(b) for b in _children(s)) for s in stmts)
+
+
+def return_in_loop(stmts, in_loop: bool = False) -> bool:
+    """True when a RETURN in stmts lies inside one of their loops."""
+    for s in stmts:
+        if isinstance(s, A.Return) and in_loop:
+            return True
+        loop = in_loop or isinstance(s, (A.For, A.While, A.Repeat))
+        if any(return_in_loop(b, loop) for b in _children(s)):
+            return True
+    return False
 
 
 def loop_nesting(stmts) -> int:
