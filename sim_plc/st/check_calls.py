@@ -188,7 +188,11 @@ class Calls(CheckerState):
             if t is ANY_INT:
                 self.err(vals[0].span, f"{key} needs a typed first argument (e.g. WORD#16#00FF)")
                 return None
-            if cat(t) in ("BIT", "INT") and cat(types[1]) == "INT":
+            if cat(t) in ("INT", "REAL"):          # MatIEC's shifts are ANY_BIT only (iec2c refuses an integer)
+                self.err(vals[0].span, f"{key} shifts a bit string (BOOL, BYTE, WORD, DWORD, LWORD), "
+                                       f"not {type_name(t)}")
+                return None
+            if cat(t) in ("BIT", "BOOL") and cat(types[1]) == "INT":
                 if types[1] is ANY_INT:
                     settle(vals[1], ELEMENTARY["DINT"])
                 return t

@@ -206,3 +206,20 @@ def test_the_nesting_limits_are_iec2cs(openplc, tmp_path, kind, n, accepted):
     else:
         with pytest.raises(cbuild.OpenPlcBuildError):
             cbuild.generate_c(openplc, src, tmp_path / "c")
+
+
+@pytest.mark.parametrize("value,accepted", [("WORD#1", True), ("BYTE#1", True), ("BOOL#1", True),
+                                            ("INT#1", False), ("DINT#1", False)])
+@pytest.mark.parametrize("fn", ["SHL", "ROR"])
+def test_shifts_take_bit_strings_only_as_iec2c_does(openplc, tmp_path, fn, value, accepted):
+    t = value.split("#")[0]
+    src = (f"PROGRAM demo\n  VAR x : {t}; END_VAR\n  x := {fn}({value}, 2);\nEND_PROGRAM\n"
+           + CONFIG.format(prog="demo"))
+    if accepted:
+        cbuild.generate_c(openplc, src, tmp_path / "c")
+        check(parse_text(src, "f.st"))
+    else:
+        with pytest.raises(cbuild.OpenPlcBuildError, match=f"invoking function '{fn}'"):
+            cbuild.generate_c(openplc, src, tmp_path / "c")
+        with pytest.raises(StError, match=rf"f\.st:3:\d+: {fn} shifts a bit string .* not {t}"):
+            check(parse_text(src, "f.st"))
