@@ -9,8 +9,8 @@ link (gateway/farmlink/: logbook outbox, paho publisher) to Mosquitto, into the 
 Part "load": N sprayers at their real rates (a flow-log record every LOG_PERIOD_MS of the PLC
 program, the status every 10 s, alarms raised and cleared, a command per pass, an as-applied record
 per pass, a survey tree map per sprayer), each through a link that can be cut (farm/linkcut.py). On
-the way the broker is stopped and started again (SIGTERM by default, the `kill PID` of a restart;
---broker-signal kill for SIGKILL) and every link is cut for 60 s (all at once, or --cut staggered).
+the way the broker is killed (SIGKILL by default, as the issue asks; --broker-signal term for the
+SIGTERM of a restart) and started again, and every link is cut for 60 s (all at once, or --cut staggered).
 Prints records sent / stored, lost, doubled, the delay from `at` to the ingest's commit (over the
 messages recorded while their link and the broker were up and no replay of theirs was under way;
 and over all), and how long the replay took after the link (and the broker) came back.
@@ -92,7 +92,7 @@ class Plan:
     faults: bool = True
     broker_at_s: float = 60.0
     broker_down_s: float = 5.0
-    broker_signal: str = "term"        # term | kill
+    broker_signal: str = "kill"        # kill | term
     cut_at_s: float = 120.0
     cut_s: float = 60.0
     cut_mode: str = "all"              # all | staggered
@@ -729,7 +729,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sprayers", type=int, default=50)
     ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--no-faults", action="store_true", help="no broker restart, no link cuts")
-    ap.add_argument("--broker-signal", choices=("term", "kill"), default="term")
+    ap.add_argument("--broker-signal", choices=("kill", "term"), default="kill")
     ap.add_argument("--cut", choices=("all", "staggered"), default="all", help="the links cut all at once or one after the other")
     ap.add_argument("--cut-s", type=float, help="how long each link is cut (default 60 s, at most a fifth of the run)")
     ap.add_argument("--records", type=int, default=10_000_000, help="flow records of the season")

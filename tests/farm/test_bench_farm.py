@@ -24,7 +24,8 @@ def _bench():
 
 def test_the_harness_counts_what_a_real_run_lost_and_doubled(tmp_path):
     bench = _bench()
-    plan = bench.Plan.scaled(2, 10 / 60, drain_timeout_s=60.0)
+    # a stop the broker saves its queues on: what the harness counts must not depend on a SIGKILL's timing
+    plan = bench.Plan.scaled(2, 10 / 60, drain_timeout_s=60.0, broker_signal="term")
     assert (plan.broker_at_s, plan.cut_at_s, plan.cut_s) == (2.0, 4.0, 2.0)
     seen = {}
 
