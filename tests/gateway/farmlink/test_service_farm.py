@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import socket
+import sqlite3
 import time
 import urllib.error
 import urllib.request
@@ -52,6 +53,15 @@ def sim():
         yield s
 
 
+def unsent_older_than(path, age_s: float) -> int:
+    db = sqlite3.connect(str(path))
+    try:
+        return db.execute("SELECT count(*) FROM farm_outbox WHERE sent_at IS NULL AND at < ?",
+                          (time.time() - age_s,)).fetchone()[0]
+    finally:
+        db.close()
+
+
 def kinds(msgs):
     return [d["schema"].split(".")[1].split("/")[0] for d in msgs]
 
@@ -73,7 +83,10 @@ def test_flow_job_commands_and_status_reach_the_farm(sim, mosquitto, tmp_path):
         wait_until(lambda: any(d["block"] == "B2" for d in sub.messages("flow")), timeout_s=10,
                    what="a flow record of the new job")
         wait_until(lambda: len(sub.messages("status")) >= 1, timeout_s=10, what="a status message")
-        wait_until(lambda: svc.status()["farm_link"]["backlog"] == 0, timeout_s=10, what="an empty backlog")
+        # records keep coming (one a second, a status a second): the backlog is drained when nothing
+        # put more than a second ago waits, not when a count happens to fall between a put and its ack
+        wait_until(lambda: unsent_older_than(tmp_path / "logbook.sqlite", 1.0) == 0, timeout_s=10,
+                   what="the outbox drained")
         s = svc.status()
     assert s["farm_link"]["state"] == "connected" and s["farm_link"]["last_ack_at"] is not None
     assert s["job"] == {"block": "B2", "product": "sulfur"}
