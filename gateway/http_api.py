@@ -32,6 +32,7 @@ import socket
 import ssl
 import threading
 import time
+from collections.abc import Callable, Sequence
 from http.cookies import CookieError, SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -80,124 +81,216 @@ class Refused(Exception):
         self.code, self.field, self.headers = code, field, headers or {}
 
 
+class Endpoint:
+    """The HTTP side both the gateway and the farm server stand on: on loopback unless exposed, and
+    then only over TLS; the host names its Host check accepts; the hardened Server in a thread.
+    `what` names the server in its errors ("gateway", "farm server")."""
+
+    what = "server"
+
+    def _http_names(self, host: str, tls: ssl.SSLContext | None, expose: bool, names: Sequence[str]) -> None:
+        """Checked first, before the server opens anything."""
+        if not is_loopback(host):
+            if not expose:
+                raise ValueError(f"{host}: serving beyond loopback needs an explicit expose (--expose)")
+            if tls is None:
+                raise ValueError(f"{host}: serving beyond loopback needs TLS (a certificate)")
+        self.host_names = (["127.0.0.1", "localhost", "[::1]"] if is_loopback(host) else
+                           [n for n in (host,) if host not in ("0.0.0.0", "::")]) + [n.lower() for n in names]
+        if not self.host_names:
+            raise ValueError(f"{host}: give the names clients reach the {self.what} by")
+        self.tls = tls
+
+    def _bind_http(self, host: str, port: int, handler: type[BaseHTTPRequestHandler]) -> None:
+        """Last, once nothing else can fail."""
+        self._httpd = Server((host, port), handler)
+        tls = self.tls
+        if tls is not None:       # the handshake happens in the handler's thread, not in accept()
+            self._httpd.socket = tls.wrap_socket(self._httpd.socket, server_side=True,
+                                                 do_handshake_on_connect=False)
+        self._http_thread: threading.Thread | None = None
+
+    @property
+    def port(self) -> int:
+        return int(self._httpd.server_address[1])
+
+    @property
+    def url(self) -> str:
+        scheme = "https" if self.tls is not None else "http"
+        return f"{scheme}://{self.host_names[0]}:{self.port}/"
+
+    def allowed_hosts(self) -> set[str]:
+        """Host header values that name this server."""
+        default = 443 if self.tls is not None else 80
+        return {f"{n}:{self.port}" for n in self.host_names} | (
+            set(self.host_names) if self.port == default else set())
+
+    def origins(self) -> set[str]:
+        scheme = "https" if self.tls is not None else "http"
+        return {f"{scheme}://{h}" for h in self.allowed_hosts()}
+
+    def _start_http(self, thread_name: str) -> None:
+        self._http_thread = threading.Thread(target=self._httpd.serve_forever, name=thread_name, daemon=True)
+        self._http_thread.start()
+
+    def _stop_http(self) -> None:
+        if self._http_thread is not None:        # shutdown() waits for serve_forever: never started, never ends
+            self._httpd.shutdown()
+        self._httpd.server_close()
+
+
+class BaseHandler(BaseHTTPRequestHandler):
+    """What the gateway's and the farm server's handlers share: answers with the security headers,
+    the session cookie, the Host / Origin / path checks, roles, CSRF, a bounded JSON body, the
+    static pages. A subclass sets `endpoint` (an Endpoint with `accounts` and `static_dir`), `cookie`
+    and `realm`."""
+
+    endpoint: Any
+    cookie = COOKIE
+    realm = "sprayer"
+    timeout = SOCKET_TIMEOUT_S
+
+    def log_message(self, format: str, *args: object) -> None:      # noqa: A002 - quiet: the HMI polls 4 times a second
+        pass
+
+    def setup(self) -> None:
+        super().setup()
+        if isinstance(self.connection, ssl.SSLSocket):
+            self.connection.do_handshake()
+
+    # ------------------------------------------------------------ answers
+    def _send(self, code: int, body: bytes, content_type: str, headers: dict | None = None) -> None:
+        self.send_response(code)
+        self.send_header("Content-Type", content_type)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        for k, v in {**SECURITY_HEADERS, **(headers or {})}.items():
+            self.send_header(k, v)
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
+
+    def _json(self, code: int, obj: object, headers: dict | None = None) -> None:
+        self._send(code, json.dumps(obj, allow_nan=False).encode(), "application/json", headers)
+
+    def _error(self, code: int, message: str, field: str | None = None, headers: dict | None = None) -> None:
+        self._json(code, {"error": message, **({"field": field} if field else {})}, headers)
+
+    def _refused(self, exc: Refused) -> None:
+        self._error(exc.code, str(exc), exc.field, exc.headers)
+
+    def _cookie(self, session: Session | None) -> dict:
+        value = f"{self.cookie}={session.token if session else ''}; Path=/; HttpOnly; SameSite=Strict"
+        if self.endpoint.tls is not None:
+            value += "; Secure"
+        if session is None:
+            value += "; Max-Age=0"
+        return {"Set-Cookie": value}
+
+    # ------------------------------------------------------------ who asks, and from where
+    def _session(self) -> Session | None:
+        try:
+            jar = SimpleCookie(self.headers.get("Cookie", ""))
+        except CookieError:
+            return None
+        return self.endpoint.accounts.session(jar[self.cookie].value if self.cookie in jar else None)
+
+    def _check_path(self) -> None:
+        if len(self.path) > MAX_PATH_CHARS:
+            raise Refused(414, f"path of {len(self.path)} characters: at most {MAX_PATH_CHARS}")
+        if any(ord(c) < 0x20 for c in unquote(self.path)):
+            raise Refused(400, "path: a control character (NUL ...) is in it")
+
+    def _check_origin(self) -> None:
+        """Host names this server (DNS rebinding gets nothing); an Origin must be its own."""
+        host = (self.headers.get("Host") or "").lower()
+        allowed = self.endpoint.allowed_hosts()
+        if host not in allowed:
+            raise Refused(421, f"Host {host!r} is not this {self.endpoint.what} ({', '.join(sorted(allowed))})")
+        origin = self.headers.get("Origin")
+        if origin is not None and origin not in self.endpoint.origins():
+            raise Refused(403, f"cross-origin request from {origin!r} refused")
+
+    def _need(self, role: str) -> Session:
+        session = self._session()
+        if session is None:
+            raise Refused(401, "not logged in", headers={"WWW-Authenticate": f'Cookie realm="{self.realm}"'})
+        if not role_allows(session.role, role):
+            raise Refused(403, f"needs the {role} role ({session.user} is {session.role})")
+        return session
+
+    def _csrf(self, session: Session) -> None:
+        sent = self.headers.get(CSRF_HEADER) or ""
+        if not secrets_equal(sent, session.csrf):
+            raise Refused(403, f"missing or wrong {CSRF_HEADER}: reload the page")
+
+    def _body(self) -> Any:
+        ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
+        if ctype != "application/json":
+            raise Refused(415, f"Content-Type {ctype or 'none'!r}: a request body is application/json", "body")
+        raw_length = self.headers.get("Content-Length", "")
+        if not (raw_length.isascii() and raw_length.isdigit()):
+            raise Refused(411, f"Content-Length {raw_length!r}: a request needs a length >= 0", "body")
+        length = int(raw_length)
+        if length > MAX_BODY_BYTES:
+            raise Refused(413, f"body of {length} bytes: at most {MAX_BODY_BYTES}", "body")
+        try:
+            raw = self.rfile.read(length)
+        except TimeoutError:
+            raise Refused(408, f"body: {length} bytes announced, not sent within {SOCKET_TIMEOUT_S:.0f} s",
+                          "body") from None
+        if len(raw) < length:
+            raise Refused(400, f"body: {length} bytes announced, {len(raw)} sent", "body")
+        return parse_json(raw)
+
+    def handle_one_request(self) -> None:
+        """Whatever goes wrong in a handler, the client gets an answer that says so."""
+        try:
+            super().handle_one_request()
+        except (TimeoutError, ConnectionError, ssl.SSLError):
+            self.close_connection = True          # the client went or stalled: nobody to answer
+        except Exception as exc:                   # a bug here must not close the socket unanswered
+            self.close_connection = True
+            try:
+                self._error(500, f"internal error: {type(exc).__name__}: {exc}")
+            except OSError:
+                pass
+
+    # ------------------------------------------------------------ pages
+    def _static(self, path: str) -> None:
+        root = self.endpoint.static_dir
+        if root is None:
+            return self._error(404, f"this {self.endpoint.what} serves no pages")
+        rel = unquote(path).lstrip("/") or "index.html"
+        try:
+            target = (root / rel).resolve()
+            found = target.is_relative_to(root) and target.is_file()
+        except (OSError, ValueError) as exc:    # a name the file system refuses
+            return self._error(400, f"{path[:80]}: not a file name here ({type(exc).__name__})")
+        if not found:
+            return self._error(404, f"{path}: not found")
+        ctype = mimetypes.guess_type(target.name)[0] or "application/octet-stream"
+        if ctype.startswith("text/") or ctype.endswith("javascript"):
+            ctype += "; charset=utf-8"
+        self._send(200, target.read_bytes(), ctype)
+
+
 def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
     accounts = service.accounts
 
-    class Handler(BaseHTTPRequestHandler):
+    class Handler(BaseHandler):
         server_version = "sprayer-gateway"
-
-        def log_message(self, format: str, *args: object) -> None:      # noqa: A002 - quiet: the HMI polls 4 times a second
-            pass
-
-        timeout = SOCKET_TIMEOUT_S
-
-        def setup(self) -> None:
-            super().setup()
-            if isinstance(self.connection, ssl.SSLSocket):
-                self.connection.do_handshake()
-
-        # ------------------------------------------------------------ answers
-        def _send(self, code: int, body: bytes, content_type: str, headers: dict | None = None) -> None:
-            self.send_response(code)
-            self.send_header("Content-Type", content_type)
-            self.send_header("Content-Length", str(len(body)))
-            self.send_header("Cache-Control", "no-store")
-            for k, v in {**SECURITY_HEADERS, **(headers or {})}.items():
-                self.send_header(k, v)
-            self.end_headers()
-            if self.command != "HEAD":
-                self.wfile.write(body)
+        endpoint = service
 
         def _json(self, code: int, obj: object, headers: dict | None = None) -> None:
             self._send(code, json.dumps(_finite(obj), allow_nan=False).encode(), "application/json", headers)
 
-        def _error(self, code: int, message: str, field: str | None = None, headers: dict | None = None) -> None:
-            self._json(code, {"error": message, **({"field": field} if field else {})}, headers)
-
-        def _cookie(self, session: Session | None) -> dict:
-            value = f"{COOKIE}={session.token if session else ''}; Path=/; HttpOnly; SameSite=Strict"
-            if service.tls is not None:
-                value += "; Secure"
-            if session is None:
-                value += "; Max-Age=0"
-            return {"Set-Cookie": value}
-
-        # ------------------------------------------------------------ who asks, and from where
-        def _token(self) -> str | None:
-            try:
-                jar = SimpleCookie(self.headers.get("Cookie", ""))
-            except CookieError:
-                return None
-            return jar[COOKIE].value if COOKIE in jar else None
-
-        def _session(self) -> Session | None:
-            return accounts.session(self._token())
-
+        # ------------------------------------------------------------ who asks
         def _actor(self, session: Session | None) -> Actor:
             return Actor(session.user if session else None, session.role if session else None,
                          self.client_address[0])
 
-        def _check_origin(self) -> None:
-            """Host names this gateway (DNS rebinding gets nothing); an Origin must be its own."""
-            host = (self.headers.get("Host") or "").lower()
-            if host not in service.allowed_hosts():
-                raise Refused(421, f"Host {host!r} is not this gateway ({', '.join(sorted(service.allowed_hosts()))})")
-            origin = self.headers.get("Origin")
-            if origin is not None and origin not in service.origins():
-                raise Refused(403, f"cross-origin request from {origin!r} refused")
-
-        def _need(self, role: str) -> Session:
-            session = self._session()
-            if session is None:
-                raise Refused(401, "not logged in", headers={"WWW-Authenticate": 'Cookie realm="sprayer"'})
-            if not role_allows(session.role, role):
-                raise Refused(403, f"needs the {role} role ({session.user} is {session.role})")
-            return session
-
-        def _body(self) -> Any:
-            ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
-            if ctype != "application/json":
-                raise Refused(415, f"Content-Type {ctype or 'none'!r}: a request body is application/json", "body")
-            raw_length = self.headers.get("Content-Length", "")
-            if not (raw_length.isascii() and raw_length.isdigit()):
-                raise Refused(411, f"Content-Length {raw_length!r}: a request needs a length >= 0", "body")
-            length = int(raw_length)
-            if length > MAX_BODY_BYTES:
-                raise Refused(413, f"body of {length} bytes: at most {MAX_BODY_BYTES}", "body")
-            try:
-                raw = self.rfile.read(length)
-            except TimeoutError:
-                raise Refused(408, f"body: {length} bytes announced, not sent within {SOCKET_TIMEOUT_S:.0f} s",
-                              "body") from None
-            if len(raw) < length:
-                raise Refused(400, f"body: {length} bytes announced, {len(raw)} sent", "body")
-            return parse_json(raw)
-
-        def _csrf(self, session: Session) -> None:
-            sent = self.headers.get(CSRF_HEADER) or ""
-            if not secrets_equal(sent, session.csrf):
-                raise Refused(403, f"missing or wrong {CSRF_HEADER}: reload the page")
-
         # ------------------------------------------------------------ GET
-        def _check_path(self) -> None:
-            if len(self.path) > MAX_PATH_CHARS:
-                raise Refused(414, f"path of {len(self.path)} characters: at most {MAX_PATH_CHARS}")
-            if "\x00" in unquote(self.path) or any(ord(c) < 0x20 for c in unquote(self.path)):
-                raise Refused(400, "path: a control character (NUL ...) is in it")
-
-        def handle_one_request(self) -> None:
-            """Whatever goes wrong in a handler, the client gets an answer that says so."""
-            try:
-                super().handle_one_request()
-            except (TimeoutError, ConnectionError, ssl.SSLError):
-                self.close_connection = True          # the client went or stalled: nobody to answer
-            except Exception as exc:                   # a bug here must not close the socket unanswered
-                self.close_connection = True
-                try:
-                    self._error(500, f"internal error: {type(exc).__name__}: {exc}")
-                except OSError:
-                    pass
-
         def do_GET(self) -> None:
             url = urlsplit(self.path)
             try:
@@ -224,7 +317,7 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
                     raise Refused(404, f"{url.path}: no such API (GET /api/session, /api/status, /api/log, "
                                        f"/api/commands, /api/accounts)")
             except Refused as exc:
-                return self._error(exc.code, str(exc), exc.field, exc.headers)
+                return self._refused(exc)
             return self._static(url.path)
 
         do_HEAD = do_GET
@@ -242,7 +335,7 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
             try:
                 self._check_path()
             except Refused as exc:
-                return self._error(exc.code, str(exc))
+                return self._refused(exc)
             path = urlsplit(self.path).path
             action = {"/api/command": "command", "/api/login": "login", "/api/logout": "logout",
                       "/api/setup": "setup", "/api/accounts": "account", "/api/accounts/unlock": "unlock",
@@ -262,11 +355,18 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
             except Refused as exc:
                 detail = body if action == "command" else _without_password(body)
                 service.audit(action, detail, False, f"{exc.code}: {exc}", self._actor(session))
-                return self._error(exc.code, str(exc), exc.field, exc.headers)
+                return self._refused(exc)
 
         def _post_command(self, session: Session, body: Any) -> None:
+            return self._answer(lambda: {"ok": True, "written": service.command(body, self._actor(session))})
+
+        def _post_job(self, session: Session, body: Any) -> None:
+            return self._answer(lambda: {"ok": True, "job": service.set_job(body, self._actor(session))})
+
+        def _answer(self, work: Callable[[], dict]) -> None:
+            """200 with what work() gives, or the refusal its error means."""
             try:
-                written = service.command(body, self._actor(session))
+                answer = work()
             except CommandError as exc:
                 return self._error(400, str(exc), exc.field)
             except Forbidden as exc:
@@ -275,16 +375,7 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
                 return self._error(503, str(exc))
             except PlcLinkError as exc:
                 return self._error(502, str(exc))
-            return self._json(200, {"ok": True, "written": written})
-
-        def _post_job(self, session: Session, body: Any) -> None:
-            try:
-                job = service.set_job(body, self._actor(session))
-            except CommandError as exc:
-                return self._error(400, str(exc), exc.field)
-            except Forbidden as exc:
-                return self._error(403, str(exc))
-            return self._json(200, {"ok": True, "job": job})
+            return self._json(200, answer)
 
         def _post_login(self, _session: Session | None, body: Any) -> None:
             name = body.get("name") if isinstance(body, dict) else None
@@ -335,24 +426,6 @@ def handler_for(service: GatewayService) -> type[BaseHTTPRequestHandler]:
                 raise Refused(400, str(exc), exc.field) from None
             service.audit("unlock", body, True, None, self._actor(session))
             return self._json(200, {"ok": True, "accounts": accounts.list()})
-
-        # ------------------------------------------------------------ pages
-        def _static(self, path: str) -> None:
-            root = service.static_dir
-            if root is None:
-                return self._error(404, "this gateway serves no pages")
-            rel = unquote(path).lstrip("/") or "index.html"
-            try:
-                target = (root / rel).resolve()
-                found = target.is_relative_to(root) and target.is_file()
-            except (OSError, ValueError) as exc:    # a name the file system refuses
-                return self._error(400, f"{path[:80]}: not a file name here ({type(exc).__name__})")
-            if not found:
-                return self._error(404, f"{path}: not found")
-            ctype = mimetypes.guess_type(target.name)[0] or "application/octet-stream"
-            if ctype.startswith("text/") or ctype.endswith("javascript"):
-                ctype += "; charset=utf-8"
-            self._send(200, target.read_bytes(), ctype)
 
     return Handler
 

@@ -25,7 +25,7 @@ from gateway.commands import (ADMIN_FIELDS, BUILD_ALARM, BUILD_VAR, LOCAL, Actor
                               parse_command, status_names)
 from gateway.farmlink.link import FarmLink, FarmOptions
 from gateway.farmlink.recorder import JOB_ACTION, parse_job
-from gateway.http_api import Server, handler_for, is_loopback
+from gateway.http_api import Endpoint, handler_for
 from gateway.logbook import Logbook
 from gateway.plc.exchange_map import ExchangeMap, load
 from gateway.plc.flowlog import FlowLogReader
@@ -38,8 +38,10 @@ LOCK_WAIT_S = 3.0             # a command waits this long for the link (a hung r
 LOG_LIMIT = 1000              # records per /api/log answer
 
 
-class GatewayService:
+class GatewayService(Endpoint):
     """The PLC link, its status scan and flow-log reader, and the HTTP API (start() / stop())."""
+
+    what = "gateway"
 
     def __init__(self, connect: Callable[[], PlcLink], logbook_path: Path | str, *,
                  exchange: ExchangeMap | None = None, static_dir: Path | str | None = None,
@@ -49,16 +51,7 @@ class GatewayService:
                  expose: bool = False, names: Sequence[str] = (), farm: FarmOptions | None = None):
         """Beyond loopback only with expose=True and a TLS context; `names` are the host names
         (or addresses) clients use to reach it, which its Host check accepts."""
-        if not is_loopback(host):
-            if not expose:
-                raise ValueError(f"{host}: serving beyond loopback needs an explicit expose (--expose)")
-            if tls is None:
-                raise ValueError(f"{host}: serving beyond loopback needs TLS (a certificate)")
-        self.host_names = (["127.0.0.1", "localhost", "[::1]"] if is_loopback(host) else
-                           [n for n in (host,) if host not in ("0.0.0.0", "::")]) + [n.lower() for n in names]
-        if not self.host_names:
-            raise ValueError(f"{host}: give the names clients reach the gateway by")
-        self.tls = tls
+        self._http_names(host, tls, expose, names)
         self.connect = connect
         self.logbook_path = Path(logbook_path)
         self.accounts = Accounts(Path(accounts_path) if accounts_path is not None
@@ -82,32 +75,9 @@ class GatewayService:
         self._log: dict[str, Any] = {"last_seq": 0, "records_stored": 0, "gaps": 0, "error": None}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._httpd = Server((host, port), handler_for(self))
-        if tls is not None:       # the handshake happens in the handler's thread, not in accept()
-            self._httpd.socket = tls.wrap_socket(self._httpd.socket, server_side=True,
-                                                 do_handshake_on_connect=False)
-        self._http_thread: threading.Thread | None = None
+        self._bind_http(host, port, handler_for(self))
 
     # ------------------------------------------------------------ lifecycle
-    @property
-    def port(self) -> int:
-        return self._httpd.server_address[1]
-
-    @property
-    def url(self) -> str:
-        scheme = "https" if self.tls is not None else "http"
-        return f"{scheme}://{self.host_names[0]}:{self.port}/"
-
-    def allowed_hosts(self) -> set[str]:
-        """Host header values that name this gateway."""
-        default = 443 if self.tls is not None else 80
-        return {f"{n}:{self.port}" for n in self.host_names} | (
-            set(self.host_names) if self.port == default else set())
-
-    def origins(self) -> set[str]:
-        scheme = "https" if self.tls is not None else "http"
-        return {f"{scheme}://{h}" for h in self.allowed_hosts()}
-
     def _book(self) -> Logbook:
         return self.farm.logbook() if self.farm is not None else Logbook(self.logbook_path)
 
@@ -117,15 +87,12 @@ class GatewayService:
             self.farm.start()
         self._thread = threading.Thread(target=self._run, name="gateway-plc", daemon=True)
         self._thread.start()
-        self._http_thread = threading.Thread(target=self._httpd.serve_forever, name="gateway-http", daemon=True)
-        self._http_thread.start()
+        self._start_http("gateway-http")
         return self
 
     def stop(self) -> None:
         self._stop.set()
-        if self._http_thread is not None:        # shutdown() waits for serve_forever: never started, never ends
-            self._httpd.shutdown()
-        self._httpd.server_close()
+        self._stop_http()
         if self._thread is not None:
             self._thread.join(5)
         if self.farm is not None:
