@@ -3,19 +3,18 @@ over HTTP, and the page in a real headless Chromium (Debian chromium + chromium-
 from __future__ import annotations
 
 import os
-import shutil
 import urllib.request
 
 import pytest
 
 from farm.migrate import migrate
+from chromium import headless_chromium
 from farm.web.server import FarmWeb
 from farm_helpers import DAY2, load_known_farm
 from gateway.accounts import Accounts
 from waiting import wait_until
 
 PASSWORDS = {"ada": "admin-pass-1", "vera": "viewer-pass-1"}
-CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 
 
 @pytest.fixture(scope="module")
@@ -95,28 +94,7 @@ def test_bad_requests_are_refused_naming_what(farm_web):
 # ------------------------------------------------------------ the page in a browser
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
-    missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not os.access(p, os.X_OK)]
-    if missing:
-        reason = f"{', '.join(missing)} missing: install the Debian packages chromium chromium-driver"
-        if os.environ.get("CI") == "true":
-            pytest.fail(reason)
-        pytest.skip(reason)
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                "--window-size=1400,900"):
-        options.add_argument(arg)
-    profile = tmp_path_factory.mktemp("chromium-profile")
-    options.add_argument(f"--user-data-dir={profile}")
-    driver = webdriver.Chrome(options=options, service=Service(executable_path=CHROMEDRIVER))  # no Selenium Manager
-    driver.set_page_load_timeout(10)
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    yield from headless_chromium(tmp_path_factory.mktemp("chromium-profile"), 1400, 900)
 
 
 def css(driver, selector: str):

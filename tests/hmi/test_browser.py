@@ -4,7 +4,6 @@ who may click, and what a page from elsewhere cannot do."""
 from __future__ import annotations
 
 import os
-import shutil
 import socket
 import threading
 from functools import partial
@@ -17,42 +16,16 @@ from gateway.accounts import MAX_FAILED
 from gateway.logbook import Logbook
 from gateway.plc.link import ModbusLink
 from gateway.service import GatewayService
+from chromium import headless_chromium
 from hmi_helpers import PASSWORDS, make_accounts, wait_until
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMEDRIVER = "/usr/bin/chromedriver"
-CHROME_ARGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run",
-               "--disable-background-networking", "--disable-component-update", "--disable-sync",
-               "--window-size=1280,800")
-
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
-    missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not os.access(p, os.X_OK)]
-    if missing:
-        reason = f"{', '.join(missing)} missing: install the Debian packages chromium chromium-driver " \
-                 f"(bash scripts/install.sh as root)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(reason)
-        pytest.skip(reason)
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    for arg in CHROME_ARGS:
-        options.add_argument(arg)
-    profile = tmp_path_factory.mktemp("chromium-profile")
-    options.add_argument(f"--user-data-dir={profile}")
-    # an explicit driver path: Selenium Manager never runs, nothing is downloaded
-    driver = webdriver.Chrome(options=options, service=Service(executable_path=CHROMEDRIVER))
-    driver.set_page_load_timeout(10)
-    # the cab display's size as the page's viewport (the window size would include the browser's frame)
-    driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride",
-                           {"width": 1280, "height": 800, "deviceScaleFactor": 1, "mobile": False})
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    for driver in headless_chromium(tmp_path_factory.mktemp("chromium-profile"), 1280, 800):
+        # the cab display's size as the page's viewport (the window size would include the browser's frame)
+        driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride",
+                               {"width": 1280, "height": 800, "deviceScaleFactor": 1, "mobile": False})
+        yield driver
 
 
 def _login(driver, url: str, name: str, password: str | None = None) -> None:
