@@ -14,7 +14,9 @@ from __future__ import annotations
 import functools
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -48,6 +50,21 @@ class Compiled:
     namespace: dict
     line_spans: list
     model: Model
+
+
+def folded_code(v: Any, real_constant: Callable[[float], str]) -> str | None:
+    """The code of a folded constant's value, of the type the scan would compute (None: none);
+    a REAL is named by real_constant (the module's float32 constants)."""
+    t = type(v)
+    if t is bool or t is np.bool_:
+        return "True" if v else "False"
+    if t is int:
+        return repr(v) if v >= 0 else f"({v})"
+    if t is np.float32 and math.isfinite(v):
+        return real_constant(float(v))
+    if t is float and math.isfinite(v):
+        return f"({v!r})" if math.copysign(1.0, v) < 0 else repr(v)
+    return None
 
 
 class _Gen:
@@ -86,17 +103,7 @@ class _Gen:
         return self.consts[key]
 
     def folded_code(self, v) -> str | None:
-        """The code of a folded constant's value, of the type the scan would compute (None: none)."""
-        t = type(v)
-        if t is bool or t is np.bool_:
-            return "True" if v else "False"
-        if t is int:
-            return repr(v) if v >= 0 else f"({v})"
-        if t is np.float32 and math.isfinite(v):
-            return self.const_name(float(v), "f32")
-        if t is float and math.isfinite(v):
-            return f"({v!r})" if math.copysign(1.0, v) < 0 else repr(v)
-        return None
+        return folded_code(v, lambda x: self.const_name(x, "f32"))
 
     def fail(self, span: A.Span, msg: str):
         self.diags.append(Diagnostic.at(span, msg))

@@ -1,10 +1,10 @@
 """Constant folding of generated code (sim_plc/runtime/fold.py): constant parts become their
 values, as the scan would compute them; names of variables, calls that could fault and results
 with no code (not finite) are left to the scan."""
-import math
 
 import numpy as np
 
+from sim_plc.runtime.compiler import folded_code
 from sim_plc.runtime.fold import Folder
 
 ENV = {"_K0": np.float32(0.0), "_K1": np.float32(1.5), "_K2": np.float32(0.1), "_F32_1": np.float32(1.0)}
@@ -15,16 +15,7 @@ def real_name(x: float) -> str:
 
 
 def code_of(v):
-    t = type(v)
-    if t is bool or t is np.bool_:
-        return "True" if v else "False"
-    if t is int:
-        return repr(v) if v >= 0 else f"({v})"
-    if t is np.float32 and math.isfinite(v):
-        return real_name(float(v))              # a name standing for the folded REAL constant
-    if t is float and math.isfinite(v):
-        return repr(v)
-    return None
+    return folded_code(v, real_name)        # the compiler's, a REAL named for the test to read
 
 
 def test_constant_parts_fold_and_the_rest_stays():
