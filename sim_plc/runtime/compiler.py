@@ -596,6 +596,9 @@ class _Gen:
                     post.insert(0, (self.ex(a.value), p.key))
             elif inline and isinstance(p.type, (Elem, EnumT)):
                 given[p.key] = self.store(a.value, p.type)
+            elif isinstance(p.type, (ArrayT, StructT)):
+                # C copies an ARRAY or STRUCT input in: the instance must not share the caller's
+                self.copy_stmt(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
             else:
                 self.emit(ind, f"{inst}.{p.key} = {self.store(a.value, p.type)}")
         local: dict[str, str] = {}

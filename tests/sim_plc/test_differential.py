@@ -382,3 +382,48 @@ def test_constant_parts_folded_as_the_scan_would_compute_them(openplc):
     rng = random.Random(8)
     events = random_trace(rng, p.inputs, 300, 0.3, domains)
     assert_equal(compare(openplc, FOLD_FB + p.text(), events, 300, "fold.st"))
+
+
+INPUT_COPY = """
+TYPE
+  T_Pair : STRUCT
+    x : REAL;
+    n : INT;
+  END_STRUCT;
+END_TYPE
+
+FUNCTION_BLOCK FB_InCopy
+  VAR_INPUT
+    a : ARRAY [1..3] OF INT;
+    r : T_Pair;
+  END_VAR
+  VAR_OUTPUT
+    s : INT;
+    t : REAL;
+  END_VAR
+  a[1] := a[1] + 100;
+  r.x := r.x * 2.0;
+  r.n := r.n + 1;
+  s := a[1] + a[2] + a[3];
+  t := r.x;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_array_and_struct_inputs_are_copied_in(openplc):
+    """An ARRAY or STRUCT input is the block's own copy, as in C: the block changing it leaves
+    the caller's variable alone, and the caller changing its variable after the call leaves the
+    block's input as the call gave it (found sharing the caller's list: 301, not 101, after 3 scans)."""
+    p = Prog("incopy")
+    v, x = p.inp("v", "INT"), p.inp("x", "REAL")
+    p.locals += ["src : ARRAY [1..3] OF INT := [1, 2, 3];", "rec : T_Pair;", "m : FB_InCopy;"]
+    p.body += [f"src[2] := {v};", f"rec.x := {x};", "m(a := src, r := rec);", "src[3] := src[3] + 1;",
+               "rec.n := rec.n + 5;"]
+    for name, t, expr in [("o_src1", "INT", "src[1]"), ("o_src3", "INT", "src[3]"), ("o_a1", "INT", "m.a[1]"),
+                          ("o_a3", "INT", "m.a[3]"), ("o_s", "INT", "m.s"), ("o_t", "REAL", "m.t"),
+                          ("o_recx", "REAL", "rec.x"), ("o_recn", "INT", "rec.n"), ("o_rn", "INT", "m.r.n")]:
+        p.out(name, t, expr)
+    domains = {"v": lambda rng: rng.randint(-300, 300), "x": _real_in(-100.0, 100.0)}
+    rng = random.Random(11)
+    events = random_trace(rng, p.inputs, 60, 0.3, domains)
+    assert_equal(compare(openplc, INPUT_COPY + p.text(), events, 60, "incopy.st"))
