@@ -607,7 +607,11 @@ class _Gen:
         else:
             self.emit(ind, f"B_{pou.key}({inst})")
         for target, key in post:
-            self.emit(ind, f"{target} = {local.get(key) or f'{inst}.{key}'}")
+            t = pou.vars[key].type
+            if isinstance(t, (ArrayT, StructT)):        # copied out, as C copies it
+                self.copy_stmt(t, target, local.get(key) or f"{inst}.{key}", ind)
+            else:
+                self.emit(ind, f"{target} = {local.get(key) or f'{inst}.{key}'}")
 
     # ------------------------------------------------------------ expressions
     def wrap(self, code: str, t) -> str:

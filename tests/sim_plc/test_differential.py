@@ -427,3 +427,39 @@ def test_array_and_struct_inputs_are_copied_in(openplc):
     rng = random.Random(11)
     events = random_trace(rng, p.inputs, 60, 0.3, domains)
     assert_equal(compare(openplc, INPUT_COPY + p.text(), events, 60, "incopy.st"))
+
+
+OUTPUT_COPY = """
+FUNCTION_BLOCK FB_OutCopy
+  VAR_INPUT
+    v : INT;
+  END_VAR
+  VAR_OUTPUT
+    o : ARRAY [1..3] OF INT;
+    p : T_Pair;
+  END_VAR
+  o[1] := o[1] + v;
+  o[2] := v;
+  p.n := p.n + 1;
+  p.x := INT_TO_REAL(v) * 0.5;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_array_and_struct_outputs_are_copied_out(openplc):
+    """An ARRAY or STRUCT output given to a variable of the caller (o => dst) is copied: the
+    caller changing dst afterwards leaves the block's output alone, and the block's next call
+    leaves dst as it was until the copy."""
+    p = Prog("outcopy")
+    v = p.inp("v", "INT")
+    p.locals += ["dst : ARRAY [1..3] OF INT;", "rec : T_Pair;", "m : FB_OutCopy;"]
+    p.body += [f"m(v := {v}, o => dst, p => rec);", "dst[1] := dst[1] * 2;", "dst[3] := dst[3] + 7;",
+               "rec.n := rec.n + 10;"]
+    for name, t, expr in [("o_d1", "INT", "dst[1]"), ("o_d3", "INT", "dst[3]"), ("o_m1", "INT", "m.o[1]"),
+                          ("o_m3", "INT", "m.o[3]"), ("o_recn", "INT", "rec.n"), ("o_pn", "INT", "m.p.n"),
+                          ("o_px", "REAL", "m.p.x")]:
+        p.out(name, t, expr)
+    rng = random.Random(12)
+    events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-50, 50)})
+    assert_equal(compare(openplc, INPUT_COPY + OUTPUT_COPY + p.text(), events, 60, "outcopy.st"))
+
