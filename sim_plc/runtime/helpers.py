@@ -110,6 +110,13 @@ def real_function(iec: str, bits: int):
     # MatIEC's C calls the float variants (sinf ...) for REAL, as C++'s <cmath> overloads choose them
     name = LIBM[iec] + ("f" if bits == 32 else "")
     fn = _bind(name, ctypes.c_float if bits == 32 else ctypes.c_double, 2 if iec == "EXPT" else 1)
+    if iec == "SQRT":
+        # a square root is correctly rounded, and a double has more than twice a float's bits: the
+        # double root of a REAL rounded to REAL is sqrtf's, without a ctypes call (NaN from libm)
+        root = math.sqrt
+        if bits == 32:
+            return lambda x: f32(root(x)) if x >= 0.0 else f32(fn(x))
+        return lambda x: root(x) if x >= 0.0 else fn(x)
     if bits == 32:
         return lambda *a: f32(fn(*a))
     return fn
@@ -131,14 +138,27 @@ def real_to_int(x) -> int:
     """REAL/LREAL to a signed integer as MatIEC's library does it (__preal_to_sint): add 0.5
     away from zero in double, truncate, and where that sum is integral step back to even. So
     2.5 -> 2 and 3.5 -> 4, and an odd integer beyond 2**52 moves to its even neighbour."""
-    xf = _finite(x)
+    xf = float(x)
+    if 0.0 <= xf < _SMALL:                      # the common case in one step: no NaN, no infinity
+        v = xf + 0.5
+        t = int(v)
+        return t if t != v else t // 2 * 2
+    xf = _finite(xf)
     return _real_round(xf + 0.5) if xf >= 0 else _real_round(xf - 0.5)
 
 
 def real_to_uint(x) -> int:
     """REAL/LREAL to an unsigned integer or bit string (__preal_to_uint): negative values give 0."""
-    xf = _finite(x)
+    xf = float(x)
+    if 0.0 <= xf < _SMALL:
+        v = xf + 0.5
+        t = int(v)
+        return t if t != v else t // 2 * 2
+    xf = _finite(xf)
     return _real_round(xf + 0.5) if xf >= 0 else 0
+
+
+_SMALL = 2.0 ** 62                              # below it, (LINT)v and v integral are int(v) and int(v) == v
 
 
 def _real_round(v: float) -> int:
