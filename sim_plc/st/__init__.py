@@ -64,7 +64,8 @@ def check(files: ParsedFiles | Iterable[str | os.PathLike[str]]) -> Model:
     """Semantic pass over parsed files (or paths); raises StError with all errors, keeps warnings in the model."""
     if not isinstance(files, ParsedFiles):
         files = parse_files(files)
-    model = analyse(list(files), standard_library())
+    model = analyse(list(files), standard_library(),
+                    frozenset(d.file for d in files.diagnostics if d.severity == "error"))
     diags = list(files.diagnostics) + model.diagnostics
     model.diagnostics = sorted(diags, key=lambda d: (d.file, d.line, d.col))
     if any(d.severity == "error" for d in diags):

@@ -71,6 +71,10 @@ def _library_name_refusal(what: str, name: str) -> str:
             f"standard library, and iec2c then fails inside the library (some such names crash it)")
 
 
-def analyse(files: list[A.SourceFile], library: list[A.SourceFile]) -> Model:
+def analyse(files: list[A.SourceFile], library: list[A.SourceFile], unread: frozenset[str] = frozenset()) -> Model:
+    """unread: files with syntax errors, whose statement lists may be empty for a statement the
+    parser could not read (no second error is made of that)."""
     with recursion_headroom():
-        return _Checker(files, library).run()
+        checker = _Checker(files, library)
+        checker.unread = unread
+        return checker.run()

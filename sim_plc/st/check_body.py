@@ -27,11 +27,21 @@ class Bodies(CheckerState):
         self.in_function = info.kind == "FUNCTION"
         self._builtin_scope = info.builtin
         self.loop_depth = 0
+        if not info.pou.body and info.pou.span.file not in self.unread:
+            self.err(info.pou.span, f"{info.kind} {info.name} has no statement: MatIEC refuses an empty body")
         self.block(info.pou.body, scope)
 
     def block(self, stmts: list[A.Stmt], scope: Scope) -> None:
         for s in stmts:
             self.stmt(s, scope)
+
+    def statements(self, stmts: list[A.Stmt] | None, span: A.Span, after: str, scope: Scope) -> None:
+        """A statement list that MatIEC wants one statement in at least (after THEN, DO, ...)."""
+        if stmts is None:
+            return
+        if not stmts and span.file not in self.unread:
+            self.err(span, f"no statement after {after}: MatIEC refuses an empty statement list")
+        self.block(stmts, scope)
 
     def stmt(self, s: A.Stmt, scope: Scope) -> None:
         if isinstance(s, A.Assign):
@@ -42,11 +52,10 @@ class Bodies(CheckerState):
         elif isinstance(s, A.CallStmt):
             self.call(s.call, scope, statement=True)
         elif isinstance(s, A.If):
-            for cond, body in s.branches:
+            for i, (cond, body) in enumerate(s.branches):
                 self.condition(cond, scope)
-                self.block(body, scope)
-            if s.else_body:
-                self.block(s.else_body, scope)
+                self.statements(body, cond.span, "ELSIF ... THEN" if i else "IF ... THEN", scope)
+            self.statements(s.else_body, s.span, "ELSE", scope)
         elif isinstance(s, A.Case):
             st = self.expr(s.subject, scope, None)
             if st is not None and not (isinstance(st, EnumT) or (isinstance(st, Elem) and st.category in ("INT", "BIT"))):
@@ -60,9 +69,8 @@ class Bodies(CheckerState):
                             self.require(e, lt, st, "CASE label")
                         if not isinstance(e, (A.Literal, A.Name, A.Unary)):
                             self.err(e.span, "CASE labels must be constants")
-                self.block(cl.body, scope)
-            if s.else_body:
-                self.block(s.else_body, scope)
+                self.statements(cl.body, cl.span, "a CASE label", scope)
+            self.statements(s.else_body, s.span, "ELSE", scope)
         elif isinstance(s, A.For):
             v = scope.get(s.var.upper())
             if v is None:
@@ -82,16 +90,16 @@ class Bodies(CheckerState):
                 if et is not None and vt is not None:
                     self.require(bound, et, vt, "FOR bound")
             self.loop_depth += 1
-            self.block(s.body, scope)
+            self.statements(s.body, s.span, "FOR ... DO", scope)
             self.loop_depth -= 1
         elif isinstance(s, A.While):
             self.condition(s.cond, scope)
             self.loop_depth += 1
-            self.block(s.body, scope)
+            self.statements(s.body, s.span, "WHILE ... DO", scope)
             self.loop_depth -= 1
         elif isinstance(s, A.Repeat):
             self.loop_depth += 1
-            self.block(s.body, scope)
+            self.statements(s.body, s.span, "REPEAT", scope)
             self.loop_depth -= 1
             self.condition(s.cond, scope)
         elif isinstance(s, A.Exit):

@@ -5,7 +5,7 @@ from sim_plc.st.check_state import CheckerState
 from sim_plc.st import ast as A
 from sim_plc.st.check_body import settle
 from sim_plc.st.stdfuncs import REAL_FUNCTIONS, is_std_function, param_names
-from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, Callee, Elem, FbT, PouInfo, Scope, StType, type_name
+from sim_plc.st.types import ANY_INT, ANY_REAL, ELEMENTARY, ArrayT, Callee, Elem, FbT, PouInfo, Scope, StType, type_name
 
 BOOL, TIME, STRING = ELEMENTARY["BOOL"], ELEMENTARY["TIME"], ELEMENTARY["STRING"]
 
@@ -89,6 +89,10 @@ class Calls(CheckerState):
             vt = self.expr(a.value, scope, p.type)
             if vt is not None:
                 self.require(a.value, vt, p.type, f"parameter {p.name} of {pou.name}")
+            if not fb and isinstance(p.type, ArrayT):
+                self.err(a.span, f"input {p.name} of FUNCTION {pou.name} is an ARRAY: MatIEC's C for the call "
+                                 f"does not compile (it casts the argument to the function's type); "
+                                 f"use a FUNCTION_BLOCK or a STRUCT input")
         for p in pou.params("VAR_IN_OUT"):
             if p.key not in seen:
                 self.err(e.span, f"VAR_IN_OUT {p.name} of {pou.name} must be connected")

@@ -168,6 +168,12 @@ class Declarations(CheckerState):
             addr = self.check_address(d, d.address, t, block, owner)
         if block.constant and d.init is None and block.kind != "VAR_EXTERNAL":
             self.err(d.span, f"CONSTANT {d.name} needs an initial value")
+        if block.kind == "VAR_TEMP" and isinstance(t, (ArrayT, StructT)):
+            self.err(d.span, f"VAR_TEMP {d.name} : {type_name(t)}: MatIEC's C for a VAR_TEMP that is not "
+                             f"elementary does not compile (declare it in VAR)")
+        if block.kind == "VAR_TEMP" and d.init is not None:
+            self.err(d.init.span, f"VAR_TEMP {d.name} cannot have an initial value: MatIEC refuses it")
+            return
         v = VarInfo(d.name, key, t, block.kind, block.constant, block.retain, addr, d, d.init, d.comment)
         scope[key] = v
         if d.init is not None:

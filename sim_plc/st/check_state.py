@@ -25,6 +25,7 @@ class CheckerState:
         self.globals: Scope = {}
         self._resolving: set[str] = set()
         self._builtin_scope = False
+        self.unread: frozenset[str] = frozenset()     # files with syntax errors
 
     def err(self, span: A.Span, msg: str, severity: str = "error") -> None:
         self.diags.append(Diagnostic.at(span, msg, severity))

@@ -223,3 +223,57 @@ def test_shifts_take_bit_strings_only_as_iec2c_does(openplc, tmp_path, fn, value
             cbuild.generate_c(openplc, src, tmp_path / "c")
         with pytest.raises(StError, match=rf"f\.st:3:\d+: {fn} shifts a bit string .* not {t}"):
             check(parse_text(src, "f.st"))
+
+
+REFUSED_BY_BOTH = {
+    # what OpenPLC's build refuses (iec2c, or g++ on the C iec2c writes), the soft PLC's checker
+    # refuses too, at line:col of the program below (found by the random programs of tests/randprog.py)
+    "empty THEN": ("  IF c THEN ELSE x := 1; END_IF;\n", "4:6", "no statement after IF ... THEN"),
+    "empty ELSIF": ("  IF c THEN x := 1; ELSIF NOT c THEN END_IF;\n", "4:27", "no statement after ELSIF ... THEN"),
+    "empty ELSE": ("  IF c THEN x := 1; ELSE END_IF;\n", "4:3", "no statement after ELSE"),
+    "empty CASE element": ("  CASE x OF 1: 2: x := 3; END_CASE;\n", "4:13", "no statement after a CASE label"),
+    "empty CASE ELSE": ("  CASE x OF 1: x := 3; ELSE END_CASE;\n", "4:3", "no statement after ELSE"),
+    "empty FOR": ("  FOR x := 1 TO 3 DO END_FOR;\n", "4:3", "no statement after FOR ... DO"),
+    "empty WHILE": ("  WHILE c DO END_WHILE;\n", "4:3", "no statement after WHILE ... DO"),
+    "empty REPEAT": ("  REPEAT UNTIL c END_REPEAT;\n", "4:3", "no statement after REPEAT"),
+    "empty body": ("", "1:1", "PROGRAM demo has no statement"),
+    "VAR_TEMP initial value": ("  x := t;\n", "4:23", "VAR_TEMP t cannot have an initial value"),
+    "VAR_TEMP ARRAY": ("  tarr[1] := 1; x := tarr[1];\n", "4:12", "VAR_TEMP tarr : ARRAY[1..3] OF INT: MatIEC's C"),
+    "VAR_TEMP STRUCT": ("  trec.a := 1; x := trec.a;\n", "4:12", "VAR_TEMP trec : T_Rec: MatIEC's C"),
+    "FUNCTION ARRAY input": ("  x := F_Sum(a := arr);\n", "4:14", "input a of FUNCTION F_Sum is an ARRAY"),
+}
+TEMPS = {"VAR_TEMP initial value": "t : INT := 5;", "VAR_TEMP ARRAY": "tarr : ARRAY [1..3] OF INT;",
+         "VAR_TEMP STRUCT": "trec : T_Rec;"}
+CHECK_HEAD = ("TYPE T_Rec : STRUCT a : INT; END_STRUCT; END_TYPE\n"
+              "FUNCTION F_Sum : INT\n  VAR_INPUT a : ARRAY [1..3] OF INT; END_VAR\n  F_Sum := a[1];\nEND_FUNCTION\n"
+              "FUNCTION F_Rec : INT\n  VAR_INPUT r : T_Rec; END_VAR\n  F_Rec := r.a;\nEND_FUNCTION\n")
+
+
+def _check_program(body: str, temps: str = "") -> str:
+    """CHECK_HEAD, then a program: its line 4 is the VAR_TEMP block (if any) and then the body."""
+    temp_block = f"  VAR_TEMP {temps} END_VAR\n" if temps else ""
+    return (CHECK_HEAD + "PROGRAM demo\n  VAR x AT %MW0 : INT; END_VAR\n"
+            "  VAR c : BOOL; arr : ARRAY [1..3] OF INT; rec : T_Rec; END_VAR\n"
+            f"{temp_block}{body}END_PROGRAM\n" + CONFIG.format(prog="demo"))
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED_BY_BOTH))
+def test_what_openplcs_build_refuses_the_checker_refuses(openplc, tmp_path, case):
+    body, where, message = REFUSED_BY_BOTH[case]
+    text = _check_program(body, TEMPS.get(case, ""))
+    with pytest.raises(cbuild.OpenPlcBuildError):
+        cbuild.openplc_build(openplc, text, tmp_path)
+    with pytest.raises(StError) as exc:
+        check(parse_text(text, "f.st"))
+    line, col = map(int, where.split(":"))
+    assert f"f.st:{line + CHECK_HEAD.count(chr(10))}:{col}: {message}" in str(exc.value), str(exc.value)
+
+
+def test_their_neighbours_that_openplcs_build_accepts_the_checker_accepts(openplc, tmp_path):
+    """An elementary VAR_TEMP without an initial value, a FUNCTION's STRUCT input, a FUNCTION with an
+    ARRAY input that is declared and not called, each statement list with a statement."""
+    text = _check_program("  t := 2; x := t + F_Rec(r := rec);\n  IF c THEN x := 1; ELSE x := 2; END_IF;\n"
+                          "  FOR t := 1 TO 3 DO x := x + 1; END_FOR;\n  REPEAT x := x - 1; UNTIL x < 5 END_REPEAT;\n",
+                          "t : INT;")
+    cbuild.openplc_build(openplc, text, tmp_path)
+    check(parse_text(text, "f.st"))

@@ -226,7 +226,8 @@ def test_fc5_value_other_than_on_off_writes_nothing():
 
 
 def test_fc6_on_half_of_an_md_keeps_the_other_half():
-    plc = SoftPLC.from_source("PROGRAM Main\n VAR v AT %MD5 : DINT := 16#12345678; END_VAR\nEND_PROGRAM\n")
+    plc = SoftPLC.from_source("PROGRAM Main\n VAR v AT %MD5 : DINT := 16#12345678; END_VAR\n VAR n : INT; END_VAR\n"
+                              " n := n + 1;\nEND_PROGRAM\n")    # a body that leaves v alone (MatIEC wants one)
     with ModbusPlcServer(plc, port=0) as srv:
         c = ModbusTcpClient("127.0.0.1", port=srv.port)
         assert c.connect()
