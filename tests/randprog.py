@@ -1,0 +1,854 @@
+"""Seeded random ST programs for the differential suite: well-typed programs MatIEC accepts and
+whose behaviour C defines, built to find where the soft PLC and MatIEC's C part.
+
+`generate(seed)` gives a `RandomProgram`: the ST text (types, functions, function blocks and a
+PROGRAM whose inputs and outputs are located through diffprog.Prog) and its located inputs, for
+diffprog.random_trace. What a program may hold: FUNCTION_BLOCKs with VAR_INPUT / VAR_OUTPUT /
+VAR_IN_OUT / VAR of elementary types, ARRAY [1..n] and STRUCT types (declared in TYPE), nested
+instances and TON timers, calls giving some inputs and not others, outputs taken by `=>` and read
+as `inst.out`, inputs assigned from outside (`inst.x := ...`); FUNCTIONs; IF, CASE, FOR (constant
+and variable bounds, steps 1, 2 and -1), WHILE and REPEAT with counters, EXIT, RETURN; MIN, MAX,
+LIMIT, ABS, SEL, SQRT, SHL / SHR, NOT / AND / OR / XOR on WORD; conversions between INT, DINT,
+UINT, UDINT, WORD, BOOL, REAL and LREAL.
+
+What keeps C defined: every expression carries the bounds of its value as C computes it (INT,
+UINT and WORD in C's int, DINT in int32, UDINT in unsigned int, which wraps); an operation whose
+result could leave what C computes it in is given operands narrowed by LIMIT first. Divisors are
+positive, array indexes are a constant, a LIMIT into the array's bounds or a FOR variable whose
+bounds lie inside them, loops have constant or LIMITed bounds or a counter, REAL to integer
+conversions take values inside the destination (a LIMIT where needed), and every REAL or LREAL
+stored lies within +-RB (a LIMIT where the value could exceed it), so no sum or product reaches
+infinity or NaN. Internal state shows: each block copies its locals, loop variables and nested
+instances' outputs into dbg outputs at the start of its body, and the program puts every
+elementary leaf it can reach (variables, array elements, struct fields, instance members) on a
+located output at the end of each scan.
+
+`python tests/randprog.py FIRST LAST` runs seeds FIRST..LAST-1 against MatIEC and prints each
+one that differs or is refused (the toolchain is needed, as for the differential suite).
+"""
+from __future__ import annotations
+
+import random
+import sys
+from dataclasses import dataclass, field
+from typing import Union
+
+from diffprog import Prog
+
+INT_RANGE = {"INT": (-2**15, 2**15 - 1), "UINT": (0, 2**16 - 1), "WORD": (0, 2**16 - 1),
+             "DINT": (-2**31, 2**31 - 1), "UDINT": (0, 2**32 - 1)}
+C_INT = (-2**31, 2**31 - 1)
+SIGNED = ("INT", "DINT")
+ARITH = ("INT", "DINT", "UINT", "UDINT")
+REALS = ("REAL", "LREAL")
+NUMERIC = ARITH + ("WORD",) + REALS
+ELEM = ("BOOL",) + NUMERIC
+RB = 1.0e6                  # every REAL / LREAL stored lies within +-RB
+RMAX = 1.0e30               # no REAL expression's bound passes this (its operands are narrowed first)
+# REAL -> integer is defined in C only where the value fits the destination
+FITS = {"INT": (-30000.0, 30000.0), "DINT": (-2.0e9, 2.0e9), "UINT": (0.0, 65000.0), "UDINT": (0.0, 4.0e9),
+        "WORD": (0.0, 65000.0)}
+
+
+@dataclass(frozen=True)
+class ArrT:
+    name: str
+    elem: str
+    n: int
+
+
+@dataclass(frozen=True)
+class StructT:
+    name: str
+    fields: tuple[tuple[str, Union[str, ArrT]], ...]
+
+
+Type = Union[str, ArrT, StructT]
+
+
+@dataclass(frozen=True)
+class Ex:
+    """An expression: its text, type and the bounds of its value as C computes it."""
+    text: str
+    type: str
+    lo: float = 0
+    hi: float = 0
+    literal: bool = False            # an untyped literal: its type comes from the context
+
+
+@dataclass
+class Var:
+    name: str
+    type: Type
+    writable: bool = True
+    init: str | None = None
+
+
+@dataclass
+class FB:
+    name: str
+    inputs: list[Var] = field(default_factory=list)
+    outputs: list[Var] = field(default_factory=list)
+    inouts: list[Var] = field(default_factory=list)
+    text: str = ""
+
+
+@dataclass
+class Func:
+    name: str
+    ret: str
+    inputs: list[Var]
+
+
+@dataclass
+class Scope:
+    kind: str                                        # PROGRAM / FUNCTION_BLOCK / FUNCTION
+    vars: list[Var]
+    instances: list[tuple[str, FB]] = field(default_factory=list)
+    timers: list[str] = field(default_factory=list)
+    funcs: list[Func] = field(default_factory=list)
+    loop_free: list[str] = field(default_factory=list)     # FOR variables not in use
+    counters_free: list[str] = field(default_factory=list)
+    bound: dict[str, tuple[int, int]] = field(default_factory=dict)   # FOR variables in use: their bounds
+    loops: int = 0
+
+
+@dataclass
+class RandomProgram:
+    seed: int
+    text: str
+    prog: Prog
+
+
+def _hull(*exs: Ex) -> tuple[float, float]:
+    return min(e.lo for e in exs), max(e.hi for e in exs)
+
+
+def as_type(e: Ex) -> tuple[float, float]:
+    """The bounds of e's value once passed as its own type (a function argument, a store): C wraps it."""
+    if e.type in INT_RANGE:
+        lo, hi = INT_RANGE[e.type]
+        return (e.lo, e.hi) if lo <= e.lo and e.hi <= hi else (lo, hi)
+    return e.lo, e.hi
+
+
+def in_c(t: str, lo: float, hi: float) -> bool:
+    """Whether C computes a result of these bounds without overflow (UDINT wraps: always)."""
+    if t in ("INT", "UINT", "WORD", "DINT"):
+        return C_INT[0] <= lo and hi <= C_INT[1]
+    if t in REALS:
+        return -RMAX <= lo and hi <= RMAX
+    return True
+
+
+def unsigned_result(t: str, lo: float, hi: float) -> tuple[float, float]:
+    if t == "UDINT" and (lo < 0 or hi > INT_RANGE["UDINT"][1]):
+        return INT_RANGE["UDINT"]
+    return lo, hi
+
+
+class Gen:
+    def __init__(self, rng: random.Random):
+        self.rng = rng
+        self.arrays: list[ArrT] = []
+        self.structs: list[StructT] = []
+        self.funcs: list[Func] = []
+        self.fbs: list[FB] = []
+        self.n = 0
+
+    def fresh(self, prefix: str) -> str:
+        self.n += 1
+        return f"{prefix}{self.n}"
+
+    def chance(self, p: float) -> bool:
+        return self.rng.random() < p
+
+    # ------------------------------------------------------------ types
+    def elem_type(self) -> str:
+        return self.rng.choice(("BOOL", "INT", "INT", "DINT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL", "LREAL"))
+
+    def any_type(self) -> Type:
+        pick = self.rng.random()
+        if pick < 0.15 and self.arrays:
+            return self.rng.choice(self.arrays)
+        if pick < 0.25 and self.structs:
+            return self.rng.choice(self.structs)
+        return self.elem_type()
+
+    def gen_types(self) -> str:
+        for _ in range(self.rng.randint(1, 3)):
+            self.arrays.append(ArrT(self.fresh("T_A"), self.rng.choice(("INT", "DINT", "REAL", "BOOL", "UINT", "LREAL")),
+                                    self.rng.randint(2, 5)))
+        for _ in range(self.rng.randint(1, 2)):
+            fields: list[tuple[str, Union[str, ArrT]]] = []
+            for j in range(self.rng.randint(2, 4)):
+                ft: Union[str, ArrT] = self.rng.choice(self.arrays) if self.chance(0.25) else self.elem_type()
+                fields.append((f"f{j + 1}", ft))
+            self.structs.append(StructT(self.fresh("T_S"), tuple(fields)))
+        lines = ["TYPE"]
+        for a in self.arrays:
+            lines.append(f"  {a.name} : ARRAY [1..{a.n}] OF {a.elem};")
+        for s in self.structs:
+            lines.append(f"  {s.name} : STRUCT")
+            lines += [f"    {f} : {type_name(ft)};" for f, ft in s.fields]
+            lines.append("  END_STRUCT;")
+        lines.append("END_TYPE")
+        return "\n".join(lines) + "\n"
+
+    # ------------------------------------------------------------ places: what may be read or written
+    def places(self, sc: Scope) -> list[tuple[str, Type, bool]]:
+        out = [(v.name, v.type, v.writable) for v in sc.vars]
+        for inst, fb in sc.instances:
+            out += [(f"{inst}.{v.name}", v.type, True) for v in fb.inputs]
+            out += [(f"{inst}.{v.name}", v.type, False) for v in fb.outputs]
+        for tm in sc.timers:
+            out += [(f"{tm}.Q", "BOOL", False), (f"TIME_TO_DINT({tm}.ET)", "DINT", False)]
+        return out
+
+    def leaves(self, base: str, t: Type) -> list[tuple[str, str, tuple[int, ...]]]:
+        """The elementary parts of a place: a text with {} for each index, its type, each index's bound."""
+        if isinstance(t, str):
+            return [(base.replace("{", "{{").replace("}", "}}"), t, ())]
+        if isinstance(t, ArrT):
+            return [(base + "[{}]", t.elem, (t.n,))]
+        out = []
+        for f, ft in t.fields:
+            out += self.leaves(f"{base}.{f}", ft)
+        return out
+
+    def elem_places(self, sc: Scope, t: str, writable: bool) -> list[tuple[str, tuple[int, ...]]]:
+        return [(tmpl, ns) for base, pt, w in self.places(sc) if w or not writable
+                for tmpl, lt, ns in self.leaves(base, pt) if lt == t]
+
+    def whole_places(self, sc: Scope, t: Type, writable: bool) -> list[str]:
+        return [base for base, pt, w in self.places(sc) if pt == t and (w or not writable) and "(" not in base]
+
+    def fill(self, sc: Scope, tmpl: str, ns: tuple[int, ...], d: int) -> str:
+        return tmpl.format(*[self.index(sc, n, d) for n in ns])
+
+    def index(self, sc: Scope, n: int, d: int) -> str:
+        """An index in [1, n]: a constant, a FOR variable bounded inside it, or a LIMIT."""
+        loops = [k for k, (lo, hi) in sc.bound.items() if 1 <= lo and hi <= n]
+        pick = self.rng.random()
+        if loops and pick < 0.5:
+            return self.rng.choice(loops)
+        if pick < 0.8 or d <= 0:
+            return str(self.rng.randint(1, n))
+        return f"LIMIT(1, {self.int_expr('INT', sc, min(d - 1, 1)).text}, {n})"
+
+    # ------------------------------------------------------------ expressions
+    def expr(self, t: str, sc: Scope, d: int) -> Ex:
+        if t == "BOOL":
+            return self.bool_expr(sc, d)
+        if t in REALS:
+            return self.real_expr(t, sc, d)
+        if t == "WORD":
+            return self.word_expr(sc, d)
+        return self.int_expr(t, sc, d)
+
+    def read(self, t: str, sc: Scope, d: int) -> Ex | None:
+        """A variable, array element, struct field or instance member of type t."""
+        cands = self.elem_places(sc, t, writable=False)
+        if not cands:
+            return None
+        tmpl, ns = self.rng.choice(cands)
+        text = self.fill(sc, tmpl, ns, d)
+        if text in sc.bound:
+            lo, hi = sc.bound[text]
+            return Ex(text, t, lo, hi)
+        if t in INT_RANGE:
+            lo, hi = INT_RANGE[t]
+            return Ex(text, t, lo, hi)
+        if t in REALS:
+            return Ex(text, t, -RB, RB)
+        return Ex(text, t)
+
+    def leaf(self, t: str, sc: Scope, d: int) -> Ex:
+        if self.chance(0.7):
+            e = self.read(t, sc, d)
+            if e is not None:
+                return e
+        return self.literal(t)
+
+    def literal(self, t: str) -> Ex:
+        r = self.rng
+        if t == "BOOL":
+            return Ex(r.choice(("TRUE", "FALSE")), t)
+        if t == "WORD":
+            v = r.choice((0, 1, 0xFF, 0xFF00, 0xFFFF, 0x8000, r.randint(0, 0xFFFF)))
+            return Ex(f"16#{v:04X}", t, v, v, literal=True)
+        if t in REALS:
+            x = r.choice((0.0, 0.1, 0.5, 1.5, 2.5, -2.5, 0.25, 3.0, 100.0, 1.0e-3, round(r.uniform(-1000, 1000), 3)))
+            text = f"{x!r}" if "e" not in repr(x) else f"{x:.6f}"
+            if r.random() < 0.2:
+                return Ex(f"{t}#{text}", t, x, x)
+            return Ex(f"({text})" if x < 0 else text, t, x, x, literal=True)
+        lo, hi = INT_RANGE[t]
+        v = r.choice((0, 1, 2, 3, 5, 7, 10, 100, r.randint(-300, 300), r.randint(lo, hi)))
+        if t in SIGNED and r.random() < 0.3:
+            v = -v
+        v = max(lo, min(hi, v))
+        if r.random() < 0.15:
+            return Ex(f"{t}#{v}", t, v, v)
+        return Ex(f"({v})" if v < 0 else str(v), t, v, v, literal=True)
+
+    def typed(self, e: Ex) -> Ex:
+        """A literal given its type, where the context would not give it one."""
+        if not e.literal:
+            return e
+        return Ex(f"{e.type}#{e.text.strip('()')}", e.type, e.lo, e.hi)
+
+    def narrow(self, e: Ex, k: float) -> Ex:
+        """LIMIT(-k, e, k) (0 for an unsigned type): the bounds C computes the next step in."""
+        e = self.typed(e)
+        if e.type in REALS:
+            return Ex(f"LIMIT({-k!r}, {e.text}, {k!r})", e.type, max(e.lo, -k) if e.lo >= -k else -k, min(e.hi, k))
+        lo = 0 if e.type in ("UINT", "UDINT", "WORD") else -int(k)
+        lo_t = f"({lo})" if lo < 0 else str(lo)
+        return Ex(f"LIMIT({lo_t}, {e.text}, {int(k)})", e.type, lo, int(k))
+
+    def both(self, a: Ex, b: Ex) -> tuple[Ex, Ex]:
+        return (self.typed(a), b) if a.literal and b.literal else (a, b)
+
+    def int_expr(self, t: str, sc: Scope, d: int) -> Ex:
+        if d <= 0:
+            return self.leaf(t, sc, d)
+        kinds = [self.leaf, self.arith, self.arith, self.div, self.mod, self.minmax, self.limit, self.sel,
+                 self.convert, self.call_func]
+        if t in SIGNED:
+            kinds += [self.neg, self.abs_]
+        return self.rng.choice(kinds)(t, sc, d)
+
+    def arith(self, t: str, sc: Scope, d: int) -> Ex:
+        op = self.rng.choice("+-*")
+        a, b = self.both(self.expr(t, sc, d - 1), self.expr(t, sc, d - 1))
+        for _ in range(2):
+            if op == "+":
+                lo, hi = a.lo + b.lo, a.hi + b.hi
+            elif op == "-":
+                lo, hi = a.lo - b.hi, a.hi - b.lo
+            else:
+                p = [x * y for x in (a.lo, a.hi) for y in (b.lo, b.hi)]
+                lo, hi = min(p), max(p)
+            if in_c(t, lo, hi):
+                break
+            k = 1000.0 if op == "*" else (1.0e6 if t in REALS else 2.0**29)
+            a, b = self.narrow(a, k), self.narrow(b, k)
+        if lo == hi and t in INT_RANGE and not INT_RANGE[t][0] <= lo <= INT_RANGE[t][1]:
+            return a                # MatIEC refuses a constant expression its type does not hold
+        lo, hi = unsigned_result(t, lo, hi)
+        return Ex(f"({a.text} {op} {b.text})", t, lo, hi)
+
+    def divisor(self, t: str, sc: Scope, d: int) -> Ex:
+        """A value C may divide by: positive (the integers), at least 1 in magnitude (REALs)."""
+        if t in REALS:
+            if self.chance(0.5):
+                x = self.rng.choice((2.0, 3.0, 0.5, 10.0, -4.0, 7.5))
+                return Ex(f"({x!r})" if x < 0 else repr(x), t, x, x, literal=True)
+            e = self.expr(t, sc, d - 1)
+            m = max(abs(e.lo), abs(e.hi))
+            return Ex(f"(ABS({e.text}) + 1.0)", t, 1.0, m + 1.0)
+        if self.chance(0.5):
+            v = self.rng.randint(1, 20)
+            return Ex(str(v), t, v, v, literal=True)
+        e = self.expr(t, sc, d - 1)
+        m = self.rng.choice((3, 10, 100, 1000))
+        return Ex(f"LIMIT(1, {e.text}, {m})", t, 1, m)
+
+    def div(self, t: str, sc: Scope, d: int) -> Ex:
+        a, b = self.both(self.expr(t, sc, d - 1), self.divisor(t, sc, d))
+        if t in REALS:
+            m = max(abs(a.lo), abs(a.hi)) / min(abs(b.lo), abs(b.hi))
+            return Ex(f"({a.text} / {b.text})", t, -m, m)
+        return Ex(f"({a.text} / {b.text})", t, min(a.lo, 0), max(a.hi, 0))
+
+    def mod(self, t: str, sc: Scope, d: int) -> Ex:
+        a, b = self.both(self.expr(t, sc, d - 1), self.divisor(t, sc, d))
+        m = b.hi - 1
+        return Ex(f"({a.text} MOD {b.text})", t, 0 if a.lo >= 0 else -m, m if a.hi > 0 else 0)
+
+    def neg(self, t: str, sc: Scope, d: int) -> Ex:
+        a = self.expr(t, sc, d - 1)
+        if not in_c(t, -a.hi, -a.lo):
+            a = self.narrow(a, 2.0**30)
+        if a.lo == a.hi and t in INT_RANGE and -a.lo > INT_RANGE[t][1]:
+            return a
+        return Ex(f"(-{a.text})", t, -a.hi, -a.lo)
+
+    def abs_(self, t: str, sc: Scope, d: int) -> Ex:
+        a = self.expr(t, sc, d - 1)
+        lo, hi = as_type(a)
+        if t in REALS:
+            return Ex(f"ABS({a.text})", t, 0.0, max(abs(lo), abs(hi)))
+        if t == "DINT" and lo <= C_INT[0]:
+            a = self.narrow(a, 2.0**30)
+            lo, hi = a.lo, a.hi
+        m = max(abs(lo), abs(hi))
+        return Ex(f"ABS({a.text})", t, *as_type(Ex("", t, 0, m)))
+
+    def minmax(self, t: str, sc: Scope, d: int) -> Ex:
+        fn = self.rng.choice(("MIN", "MAX"))
+        args = [self.expr(t, sc, d - 1) for _ in range(self.rng.randint(2, 3))]
+        if all(a.literal for a in args):
+            args[0] = self.typed(args[0])
+        bounds = [as_type(a) for a in args]
+        lo = (min if fn == "MIN" else max)(b[0] for b in bounds)
+        hi = (min if fn == "MIN" else max)(b[1] for b in bounds)
+        return Ex(f"{fn}({', '.join(a.text for a in args)})", t, lo, hi)
+
+    def limit(self, t: str, sc: Scope, d: int) -> Ex:
+        args = [self.expr(t, sc, d - 1) for _ in range(3)]
+        if all(a.literal for a in args):
+            args[1] = self.typed(args[1])
+        bounds = [as_type(a) for a in args]
+        return Ex(f"LIMIT({', '.join(a.text for a in args)})", t, min(b[0] for b in bounds), max(b[1] for b in bounds))
+
+    def sel(self, t: str, sc: Scope, d: int) -> Ex:
+        g = self.bool_expr(sc, d - 1)
+        a, b = self.expr(t, sc, d - 1), self.expr(t, sc, d - 1)
+        if a.literal and b.literal:
+            a = self.typed(a)
+        ba, bb = as_type(a), as_type(b)
+        return Ex(f"SEL({g.text}, {a.text}, {b.text})", t, min(ba[0], bb[0]), max(ba[1], bb[1]))
+
+    def convert(self, t: str, sc: Scope, d: int) -> Ex:
+        src = self.rng.choice([s for s in ELEM if s != t])
+        a = self.typed(self.expr(src, sc, d - 1))
+        if src == "BOOL":
+            lo, hi = 0.0, 1.0
+        elif src in REALS and t in FITS:
+            flo, fhi = FITS[t]
+            if a.lo < flo or a.hi > fhi:
+                a = Ex(f"LIMIT({flo!r}, {a.text}, {fhi!r})", src, flo, fhi)
+            lo, hi = a.lo - 1, a.hi + 1
+        else:
+            lo, hi = as_type(a)
+        if t in INT_RANGE:
+            tlo, thi = INT_RANGE[t]
+            lo, hi = (lo, hi) if tlo <= lo and hi <= thi else (tlo, thi)
+        elif t == "BOOL":
+            lo, hi = 0, 1
+        return Ex(f"{src}_TO_{t}({a.text})", t, lo, hi)
+
+    def call_func(self, t: str, sc: Scope, d: int) -> Ex:
+        fs = [f for f in sc.funcs if f.ret == t]
+        if not fs:
+            return self.leaf(t, sc, d)
+        f = self.rng.choice(fs)
+        args = [self.store(self.expr(v.type, sc, d - 1), v.type) for v in f.inputs if isinstance(v.type, str)]
+        if self.chance(0.5):
+            text = f"{f.name}({', '.join(a.text for a in args)})"
+        else:
+            text = f"{f.name}({', '.join(f'{v.name} := {a.text}' for v, a in zip(f.inputs, args))})"
+        if t in INT_RANGE:
+            return Ex(text, t, *INT_RANGE[t])
+        return Ex(text, t, -RB, RB) if t in REALS else Ex(text, t)
+
+    def word_expr(self, sc: Scope, d: int) -> Ex:
+        full = (-2**16, 2**16 - 1)           # NOT w is ~ of C's int: negative
+        if d <= 0:
+            return self.leaf("WORD", sc, d)
+        pick = self.rng.randrange(7)
+        if pick == 0:
+            return self.leaf("WORD", sc, d)
+        if pick == 1:
+            a, b = self.both(self.word_expr(sc, d - 1), self.word_expr(sc, d - 1))
+            return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", "WORD", *full)
+        if pick == 2:
+            return Ex(f"(NOT {self.typed(self.word_expr(sc, d - 1)).text})", "WORD", *full)
+        if pick == 3:
+            a = self.typed(self.word_expr(sc, d - 1))
+            return Ex(f"{self.rng.choice(('SHL', 'SHR'))}({a.text}, {self.rng.randint(0, 15)})", "WORD", 0, 2**16 - 1)
+        if pick == 4:
+            return self.convert("WORD", sc, d)
+        if pick == 5:
+            return self.sel("WORD", sc, d)
+        return self.minmax("WORD", sc, d)
+
+    def bool_expr(self, sc: Scope, d: int) -> Ex:
+        if d <= 0:
+            return self.leaf("BOOL", sc, d)
+        pick = self.rng.randrange(6)
+        if pick == 0:
+            return self.leaf("BOOL", sc, d)
+        if pick in (1, 2):
+            t = self.rng.choice(NUMERIC)
+            a, b = self.both(self.expr(t, sc, d - 1), self.expr(t, sc, d - 1))
+            return Ex(f"({a.text} {self.rng.choice(('=', '<>', '<', '>', '<=', '>='))} {b.text})", "BOOL")
+        if pick == 3:
+            a, b = self.bool_expr(sc, d - 1), self.bool_expr(sc, d - 1)
+            return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", "BOOL")
+        if pick == 4:
+            return Ex(f"(NOT {self.bool_expr(sc, d - 1).text})", "BOOL")
+        return self.call_func("BOOL", sc, d)
+
+    def real_expr(self, t: str, sc: Scope, d: int) -> Ex:
+        if d <= 0:
+            return self.leaf(t, sc, d)
+        kinds = [self.leaf, self.arith, self.arith, self.div, self.abs_, self.minmax, self.limit, self.sel,
+                 self.convert, self.sqrt, self.call_func]
+        return self.rng.choice(kinds)(t, sc, d)
+
+    def sqrt(self, t: str, sc: Scope, d: int) -> Ex:
+        a = self.expr(t, sc, d - 1)
+        m = max(abs(a.lo), abs(a.hi))
+        return Ex(f"SQRT(ABS({a.text}))", t, 0.0, m ** 0.5 + 1.0)
+
+    def store(self, e: Ex, t: str) -> Ex:
+        """e as it may be stored: a REAL kept within +-RB."""
+        if t in REALS and (e.lo < -RB or e.hi > RB):
+            return Ex(f"LIMIT({-RB!r}, {e.text}, {RB!r})", t, -RB, RB)
+        return e
+
+    # ------------------------------------------------------------ statements
+    def stmts(self, sc: Scope, n: int, depth: int) -> list[str]:
+        out: list[str] = []
+        while len(out) < n:                      # MatIEC wants at least one statement in each body
+            out += self.stmt(sc, depth)
+        return out
+
+    def stmt(self, sc: Scope, depth: int) -> list[str]:
+        kinds = [self.assign] * 5 + [self.assign_whole]
+        if sc.instances:
+            kinds += [self.fb_call] * 3
+        if sc.timers:
+            kinds.append(self.timer_call)
+        if depth > 0:
+            kinds += [self.if_stmt] * 2 + [self.case_stmt]
+            if sc.loop_free:
+                kinds += [self.for_stmt] * 2
+            if sc.counters_free:
+                kinds += [self.while_stmt, self.repeat_stmt]
+        if sc.loops and depth < 2:
+            kinds.append(self.exit_stmt)
+        if sc.kind != "PROGRAM" and depth < 2:
+            kinds.append(self.return_stmt)
+        return self.rng.choice(kinds)(sc, depth)
+
+    def edepth(self) -> int:
+        return self.rng.choice((1, 2, 2, 3))
+
+    def assign(self, sc: Scope, depth: int) -> list[str]:
+        cands = [(tmpl, lt, ns) for base, pt, w in self.places(sc) if w for tmpl, lt, ns in self.leaves(base, pt)]
+        tmpl, t, ns = self.rng.choice(cands)
+        target = self.fill(sc, tmpl, ns, 1)
+        e = self.store(self.expr(t, sc, self.edepth()), t)
+        return [f"{target} := {e.text};"]
+
+    def assign_whole(self, sc: Scope, depth: int) -> list[str]:
+        """dst := src of an ARRAY or STRUCT type."""
+        types: list[Type] = [*self.arrays, *self.structs]
+        t = self.rng.choice(types)
+        dst = self.whole_places(sc, t, writable=True)
+        src = self.whole_places(sc, t, writable=False)
+        if not dst or not src:
+            return self.assign(sc, depth)
+        d, s = self.rng.choice(dst), self.rng.choice(src)
+        return [f"{d} := {s};"] if d != s else []
+
+    def if_stmt(self, sc: Scope, depth: int) -> list[str]:
+        lines = [f"IF {self.bool_expr(sc, self.edepth()).text} THEN"]
+        lines += indent(self.stmts(sc, self.rng.randint(1, 3), depth - 1))
+        for _ in range(self.rng.choice((0, 0, 1, 2))):
+            lines.append(f"ELSIF {self.bool_expr(sc, self.edepth()).text} THEN")
+            lines += indent(self.stmts(sc, self.rng.randint(1, 2), depth - 1))
+        if self.chance(0.5):
+            lines.append("ELSE")
+            lines += indent(self.stmts(sc, self.rng.randint(1, 2), depth - 1))
+        return lines + ["END_IF;"]
+
+    def case_stmt(self, sc: Scope, depth: int) -> list[str]:
+        t = self.rng.choice(("INT", "INT", "DINT", "UINT"))
+        e = self.expr(t, sc, self.edepth())
+        if self.chance(0.5):
+            e = Ex(f"({e.text} MOD 10)", t)
+        values = list(range(-3 if t in SIGNED else 0, 10))
+        self.rng.shuffle(values)
+        lines = [f"CASE {e.text} OF"]
+        for _ in range(self.rng.randint(1, 4)):
+            if not values:
+                break
+            pick = self.rng.random()
+            if pick < 0.5 or len(values) < 2:
+                labels = str(values.pop())
+            elif pick < 0.75:
+                labels = f"{values.pop()}, {values.pop()}"
+            else:
+                v = values.pop()
+                run = [v]
+                while v + 1 in values and len(run) < 3:
+                    values.remove(v + 1)
+                    v += 1
+                    run.append(v)
+                labels = f"{run[0]}..{run[-1]}"
+            lines.append(f"  {labels}:")
+            lines += indent(self.stmts(sc, self.rng.randint(1, 2), depth - 1), 2)
+        if self.chance(0.5):
+            lines.append("ELSE")
+            lines += indent(self.stmts(sc, self.rng.randint(1, 2), depth - 1))
+        return lines + ["END_CASE;"]
+
+    def for_stmt(self, sc: Scope, depth: int) -> list[str]:
+        k = sc.loop_free.pop(0)
+        n = self.rng.choice([a.n for a in self.arrays] + [3, 4])
+        style = self.rng.randrange(5)
+        if style == 0:                                  # constant bounds
+            head, bound = f"FOR {k} := 1 TO {n} DO", (1, n)
+        elif style == 1:                                # downwards
+            head, bound = f"FOR {k} := {n} TO 1 BY -1 DO", (1, n)
+        elif style == 2:                                # a bound that varies
+            head, bound = f"FOR {k} := 1 TO LIMIT(0, {self.int_expr('INT', sc, 2).text}, {n}) DO", (1, n)
+        elif style == 3:                                # a start that varies, step 2
+            head, bound = f"FOR {k} := LIMIT(1, {self.int_expr('INT', sc, 1).text}, {n}) TO {n} BY 2 DO", (1, n)
+        else:                                           # downwards from a start that varies
+            head, bound = f"FOR {k} := LIMIT(0, {self.int_expr('INT', sc, 1).text}, {n}) TO 1 BY -1 DO", (1, n)
+        sc.bound[k] = bound
+        sc.loops += 1
+        body = self.stmts(sc, self.rng.randint(1, 3), depth - 1)
+        sc.loops -= 1
+        del sc.bound[k]
+        sc.loop_free.insert(0, k)
+        return [head] + indent(body) + ["END_FOR;"]
+
+    def while_stmt(self, sc: Scope, depth: int) -> list[str]:
+        c = sc.counters_free.pop(0)
+        n = self.rng.randint(1, 5)
+        cond = self.bool_expr(sc, 1).text
+        sc.loops += 1
+        body = self.stmts(sc, self.rng.randint(1, 3), depth - 1)
+        sc.loops -= 1
+        sc.counters_free.insert(0, c)
+        return [f"{c} := 0;", f"WHILE ({c} < {n}) AND {cond} DO"] + indent(body + [f"{c} := {c} + 1;"]) + ["END_WHILE;"]
+
+    def repeat_stmt(self, sc: Scope, depth: int) -> list[str]:
+        c = sc.counters_free.pop(0)
+        n = self.rng.randint(1, 5)
+        cond = self.bool_expr(sc, 1).text
+        sc.loops += 1
+        body = self.stmts(sc, self.rng.randint(1, 3), depth - 1)
+        sc.loops -= 1
+        sc.counters_free.insert(0, c)
+        return [f"{c} := 0;", "REPEAT"] + indent(body + [f"{c} := {c} + 1;"]) + [f"UNTIL ({c} >= {n}) OR {cond}",
+                                                                                  "END_REPEAT;"]
+
+    def exit_stmt(self, sc: Scope, depth: int) -> list[str]:
+        return [f"IF {self.bool_expr(sc, 1).text} THEN", "  EXIT;", "END_IF;"]
+
+    def return_stmt(self, sc: Scope, depth: int) -> list[str]:
+        return [f"IF {self.bool_expr(sc, 1).text} THEN", "  RETURN;", "END_IF;"]
+
+    def fb_call(self, sc: Scope, depth: int, inst: str | None = None) -> list[str]:
+        """inst(some inputs, every in-out, some outputs => places of the caller)."""
+        if inst is None:
+            inst, fb = self.rng.choice(sc.instances)
+        else:
+            fb = dict(sc.instances)[inst]
+        args = []
+        for v in fb.inputs:
+            if self.chance(0.6):
+                if isinstance(v.type, str):
+                    args.append(f"{v.name} := {self.store(self.expr(v.type, sc, self.edepth()), v.type).text}")
+                elif src := [p for p in self.whole_places(sc, v.type, False) if not p.startswith(inst + ".")]:
+                    args.append(f"{v.name} := {self.rng.choice(src)}")
+        for v in fb.inouts:
+            cands = [p for p in self.whole_places(sc, v.type, True) if "." not in p]
+            args.append(f"{v.name} := {self.rng.choice(cands)}")
+        for v in fb.outputs:
+            if self.chance(0.4):
+                if isinstance(v.type, str):
+                    cands = [self.fill(sc, tm, ns, 1) for tm, ns in self.elem_places(sc, v.type, True)
+                             if not tm.startswith(inst + ".")]
+                else:
+                    cands = [p for p in self.whole_places(sc, v.type, True) if not p.startswith(inst + ".")]
+                if cands:
+                    args.append(f"{v.name} => {self.rng.choice(cands)}")
+        if self.chance(0.3):
+            self.rng.shuffle(args)
+        return [f"{inst}({', '.join(args)});"]
+
+    def timer_call(self, sc: Scope, depth: int, tm: str | None = None) -> list[str]:
+        tm = tm or self.rng.choice(sc.timers)
+        args = [f"IN := {self.bool_expr(sc, 1).text}"]
+        if self.chance(0.85):
+            args.append(f"PT := T#{self.rng.choice((0, 20, 30, 50, 100))}ms")
+        if self.chance(0.3):
+            cands = self.elem_places(sc, "BOOL", True)
+            if cands:
+                tmpl, ns = self.rng.choice(cands)
+                args.append(f"Q => {self.fill(sc, tmpl, ns, 1)}")
+        return [f"{tm}({', '.join(args)});"]
+
+    def with_calls(self, sc: Scope, body: list[list[str]]) -> list[str]:
+        """The statements with a call of each instance and timer put among them."""
+        for inst, _ in sc.instances:
+            body.insert(self.rng.randint(0, len(body)), self.fb_call(sc, 1, inst))
+        for tm in sc.timers:
+            body.insert(self.rng.randint(0, len(body)), self.timer_call(sc, 1, tm))
+        return [line for s in body for line in s]
+
+    # ------------------------------------------------------------ declarations and POUs
+    def var_decl(self, v: Var) -> str:
+        return f"{v.name} : {type_name(v.type)}{' := ' + v.init if v.init else ''};"
+
+    def maybe_init(self, t: Type) -> str | None:
+        if isinstance(t, str) and self.chance(0.3):
+            return self.typed(self.literal(t)).text if t != "BOOL" else self.literal(t).text
+        return None
+
+    def loop_vars(self, sc: Scope, decls: list[str]) -> None:
+        for prefix, free, count in (("k", sc.loop_free, 3), ("c", sc.counters_free, 2)):
+            for _ in range(count):
+                name = self.fresh(prefix)
+                free.append(name)
+                sc.vars.append(Var(name, "INT", writable=False))
+                decls.append(f"{name} : INT;")
+
+    def instances(self, sc: Scope, decls: list[str], nmax: int) -> None:
+        """Instances of blocks made so far (and their in-outs' variables), and TON timers."""
+        for _ in range(self.rng.randint(0, nmax) if self.fbs else 0):
+            fb = self.rng.choice(self.fbs)
+            inst = self.fresh("i_")
+            sc.instances.append((inst, fb))
+            decls.append(f"{inst} : {fb.name};")
+            for v in fb.inouts:
+                own = Var(self.fresh("io"), v.type)
+                sc.vars.append(own)
+                decls.append(self.var_decl(own))
+        for _ in range(self.rng.choice((0, 0, 1, 2))):
+            tm = self.fresh("tm")
+            sc.timers.append(tm)
+            decls.append(f"{tm} : TON;")
+
+    def gen_func(self) -> str:
+        name = self.fresh("F_")
+        ret = self.elem_type()
+        inputs = [Var(self.fresh("a"), self.elem_type(), writable=False) for _ in range(self.rng.randint(1, 3))]
+        local = [Var(self.fresh("lv"), self.elem_type()) for _ in range(self.rng.randint(0, 3))]
+        sc = Scope("FUNCTION", [*inputs, *local, Var(name, ret)], funcs=list(self.funcs))
+        decls: list[str] = []
+        self.loop_vars(sc, decls)
+        body = [f"{name} := {self.store(self.expr(ret, sc, 2), ret).text};"] + self.stmts(sc, self.rng.randint(1, 4), 2)
+        self.funcs.append(Func(name, ret, inputs))
+        return "\n".join([f"FUNCTION {name} : {ret}",
+                          *section("VAR_INPUT", [self.var_decl(v) for v in inputs]),
+                          *section("VAR", [self.var_decl(v) for v in local] + decls),
+                          *indent(body), "END_FUNCTION", ""])
+
+    def gen_fb(self) -> str:
+        fb = FB(self.fresh("FB_"))
+        fb.inputs = [Var(self.fresh("in"), t, init=self.maybe_init(t)) for t in
+                     (self.any_type() for _ in range(self.rng.randint(1, 4)))]
+        fb.outputs = [Var(self.fresh("out"), self.any_type()) for _ in range(self.rng.randint(1, 3))]
+        fb.inouts = [Var(self.fresh("io"), self.any_type()) for _ in range(self.rng.choice((0, 0, 1)))]
+        local = [Var(self.fresh("lv"), t, init=self.maybe_init(t)) for t in
+                 (self.any_type() for _ in range(self.rng.randint(1, 4)))]
+        sc = Scope("FUNCTION_BLOCK", [*fb.inputs, *fb.outputs, *fb.inouts, *local], funcs=list(self.funcs))
+        decls = [self.var_decl(v) for v in local]
+        self.loop_vars(sc, decls)
+        self.instances(sc, decls, 2)
+        # the block's internal state, as it stood when the call began, on dbg outputs
+        dbg, dbg_lines = [], []
+        hidden = [v for v in sc.vars if v not in fb.inputs + fb.outputs + fb.inouts]
+        inner = [(v.name, v.type) for v in hidden] + [
+            (f"{i}.{o.name}", o.type) for i, f in sc.instances for o in f.outputs] + [
+            (f"{tm}.Q", "BOOL") for tm in sc.timers]
+        for base, t in inner:
+            out = Var(self.fresh("dbg"), t)
+            dbg.append(out)
+            dbg_lines.append(f"{out.name} := {base};")
+        body = dbg_lines + self.with_calls(sc, [self.stmt(sc, 2) for _ in range(self.rng.randint(2, 6))])
+        fb.outputs += dbg
+        self.fbs.append(fb)
+        return "\n".join([f"FUNCTION_BLOCK {fb.name}",
+                          *section("VAR_INPUT", [self.var_decl(v) for v in fb.inputs]),
+                          *section("VAR_OUTPUT", [self.var_decl(v) for v in fb.outputs]),
+                          *section("VAR_IN_OUT", [self.var_decl(v) for v in fb.inouts]),
+                          *section("VAR", decls),
+                          *indent(body), "END_FUNCTION_BLOCK", ""])
+
+    def gen_program(self, seed: int) -> Prog:
+        p = Prog(f"rand{seed}")
+        ins = []
+        for t in ("BOOL", "BOOL", "BOOL", "INT", "INT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL", "LREAL"):
+            ins.append(Var(p.inp(self.fresh("x"), t), t, writable=False))
+        local = [Var(self.fresh("v"), t, init=self.maybe_init(t)) for t in
+                 (self.any_type() for _ in range(self.rng.randint(3, 7)))]
+        sc = Scope("PROGRAM", [*ins, *local], funcs=list(self.funcs))
+        decls = [self.var_decl(v) for v in local]
+        self.loop_vars(sc, decls)
+        self.instances(sc, decls, 3)
+        p.locals += decls
+        p.body += self.with_calls(sc, [self.stmt(sc, 3) for _ in range(self.rng.randint(4, 10))])
+        # every elementary leaf the program reaches, on a located output
+        n = 0
+        for base, t, _ in self.places(sc):
+            if any(base == v.name for v in ins):
+                continue
+            for tmpl, lt, ns in self.leaves(base, t):
+                for idx in expand(ns):
+                    n += 1
+                    if n > 80:
+                        return p
+                    p.out(self.fresh("o"), lt, tmpl.format(*idx))
+        return p
+
+
+def type_name(t: Type) -> str:
+    return t if isinstance(t, str) else t.name
+
+
+def indent(lines: list[str], n: int = 1) -> list[str]:
+    return ["  " * n + line for line in lines]
+
+
+def section(kind: str, decls: list[str]) -> list[str]:
+    return [f"  {kind}", *indent(decls, 2), "  END_VAR"] if decls else []
+
+
+def expand(ns: tuple[int, ...]) -> list[tuple[int, ...]]:
+    out: list[tuple[int, ...]] = [()]
+    for n in ns:
+        out = [o + (i,) for o in out for i in range(1, n + 1)]
+    return out
+
+
+def generate(seed: int) -> RandomProgram:
+    g = Gen(random.Random(seed))
+    parts = [g.gen_types()]
+    for _ in range(g.rng.randint(0, 2)):
+        parts.append(g.gen_func())
+    for _ in range(g.rng.randint(1, 3)):
+        parts.append(g.gen_fb())
+    prog = g.gen_program(seed)
+    return RandomProgram(seed, "\n".join(parts) + "\n" + prog.text(), prog)
+
+
+def main(argv: list[str]) -> int:
+    import time
+
+    from diffprog import random_trace
+    from sim_plc.matiec import toolchain
+    from sim_plc.matiec.differential import compare
+    first, last = int(argv[1]), int(argv[2])
+    nscans = int(argv[3]) if len(argv) > 3 else 200
+    tc = toolchain.ensure()
+    bad = 0
+    t0 = time.monotonic()
+    for seed in range(first, last):
+        rp = generate(seed)
+        events = random_trace(random.Random(seed), rp.prog.inputs, nscans, 0.3)
+        try:
+            report = compare(tc, rp.text, events, nscans, f"rand{seed}.st")
+        except Exception as exc:          # a refusal by either side, or a fault
+            bad += 1
+            print(f"seed {seed}: {type(exc).__name__}: {str(exc)[:600]}", flush=True)
+            continue
+        if report.differences:
+            bad += 1
+            print(f"seed {seed}: {report.summary()}", flush=True)
+    print(f"seeds {first}..{last - 1}: {bad} bad, {time.monotonic() - t0:.1f} s", flush=True)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
