@@ -528,7 +528,7 @@ class _Gen:
         the variable still takes each value, and the one past the end, as the loop gives it."""
         v = self.info.vars.get(key)
         if (step in (None, 0) or key in assigned or v is None or v.section not in ("VAR", "VAR_TEMP")
-                or not isinstance(vt, Elem) or _exits(s.body)):
+                or not isinstance(vt, Elem) or _exits(s.body) or has_return(s.body)):
             return False
         ends = [self.const_int(x) if (r := self.int_range(x)) is None or r[0] != r[1] else r[0] for x in (s.start, s.end)]
         if None in ends:
@@ -586,7 +586,12 @@ class _Gen:
         pou = callee.pou
         inline = self.can_inline(pou)
         post, given = [], {}
-        for a in c.args:
+        # C sets the inputs and takes the outputs in the block's order of declaration, not the
+        # call's: an input given its own instance's member must see the ones set before it
+        order = {k: i for i, k in enumerate(pou.vars)}
+        args = sorted(c.args, key=lambda a: order[a.name.upper()])
+        reads_self = any(callee.instance.key in _names_read(a.value) for a in args if not a.output)
+        for a in args:
             p = pou.vars[a.name.upper()]
             if p.section == "VAR_OUTPUT":
                 post.append((self.ex(a.value), p.key))
@@ -594,7 +599,7 @@ class _Gen:
                 self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
                 if isinstance(p.type, (Elem, EnumT)):
                     post.insert(0, (self.ex(a.value), p.key))
-            elif inline and isinstance(p.type, (Elem, EnumT)):
+            elif inline and not reads_self and isinstance(p.type, (Elem, EnumT)):
                 given[p.key] = self.store(a.value, p.type)
             elif isinstance(p.type, (ArrayT, StructT)):
                 # C copies an ARRAY or STRUCT input in: the instance must not share the caller's
@@ -946,6 +951,9 @@ class _Gen:
         codes = [self.arg(v) for v in vals]
         t = e.rtype
         at = vals[0].rtype if vals else None
+        if key == "ABS" and isinstance(t, Elem) and t.category == "REAL":
+            x = self.new_tmp()          # as C's op < 0 ? -op : op: -0.0 and a NaN keep their sign
+            return f"(-{x} if ({x} := {codes[0]}) < 0 else {x})"
         if key == "ABS":
             return f"abs({codes[0]})"
         if key in LIBM:
@@ -1077,6 +1085,12 @@ def _real_test(e: A.Expr) -> bool:
             return real_cmp(x.left) or real_cmp(x.right)
         return isinstance(x, A.Binary) and x.op in ("=", "<>", "<", "<=", ">", ">=") and real32(x.left.rtype)
     return real_cmp(e)
+
+
+def _names_read(e: A.Expr) -> set[str]:
+    used: set[str] = set()
+    collect_names([A.Assign(e.span, e, e)], used, set())
+    return used
 
 
 def _exits(stmts) -> bool:

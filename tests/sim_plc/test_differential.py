@@ -463,3 +463,89 @@ def test_array_and_struct_outputs_are_copied_out(openplc):
     events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-50, 50)})
     assert_equal(compare(openplc, INPUT_COPY + OUTPUT_COPY + p.text(), events, 60, "outcopy.st"))
 
+
+
+# ------------------------------------------------------------------ found by the random programs (tests/randprog.py)
+RETURN_IN_FOR = """
+FUNCTION_BLOCK FB_RetFor
+  VAR_INPUT
+    go : BOOL;
+  END_VAR
+  VAR_OUTPUT
+    kout : INT;
+  END_VAR
+  VAR
+    k : INT;
+  END_VAR
+  kout := k;
+  FOR k := 1 TO 5 DO
+    IF go THEN
+      RETURN;
+    END_IF;
+  END_FOR;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_return_inside_a_for_loop_of_constant_bounds_leaves_its_variable(openplc):
+    """A RETURN in a FOR loop of constant bounds leaves the loop variable at the value of that
+    run (1 here), as C's loop does; the loop written out stored it only after its last run, so a
+    RETURN left the old value (random program seed 6: 0 for 1)."""
+    p = Prog("retfor")
+    go = p.inp("go", "BOOL")
+    p.locals.append("r : FB_RetFor;")
+    p.body.append(f"r(go := {go});")
+    p.out("o_k", "INT", "r.kout")
+    rng = random.Random(13)
+    events = random_trace(rng, p.inputs, 60, 0.3)
+    assert_equal(compare(openplc, RETURN_IN_FOR + p.text(), events, 60, "retfor.st"))
+
+
+ARG_ORDER = """
+FUNCTION_BLOCK FB_Order
+  VAR_INPUT
+    b : INT;
+    a : INT;
+  END_VAR
+  VAR_OUTPUT
+    s : INT;
+    y : INT;
+    z : INT;
+  END_VAR
+  s := a * 10 + b;
+  y := a;
+  z := b;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_call_arguments_are_taken_in_the_blocks_order_of_declaration(openplc):
+    """MatIEC sets a call's inputs and takes its outputs in the order the block declares them,
+    whatever the call's order: an input given its own instance's other input sees it set only if
+    declared after it, and two outputs given to one variable leave the one declared last (random
+    program seed 10: f(a := x, b := f.a) gave b the new a)."""
+    p = Prog("argorder")
+    x = p.inp("x", "INT")
+    p.locals += ["f : FB_Order;", "g : FB_Order;", "v : INT;", "w : INT;"]
+    p.body += [f"f(a := {x}, b := f.a);", f"g(b := g.a, a := {x} + 1, z => v, y => v);", "g(y => w, z => w);"]
+    for name, expr in [("o_fs", "f.s"), ("o_gs", "g.s"), ("o_v", "v"), ("o_w", "w")]:
+        p.out(name, "INT", expr)
+    rng = random.Random(14)
+    events = random_trace(rng, p.inputs, 60, 0.3, {"x": lambda rng: rng.randint(-300, 300)})
+    assert_equal(compare(openplc, ARG_ORDER + p.text(), events, 60, "argorder.st"))
+
+
+def test_abs_of_minus_zero_and_nan_keeps_the_sign(openplc):
+    """MatIEC's ABS is op < 0 ? -op : op: ABS(-0.0) is -0.0 and a NaN keeps its sign bit; Python's
+    abs cleared it (random program seed 5: 0.0 for -0.0)."""
+    p = Prog("abs_zero")
+    r, x = p.inp("r", "REAL"), p.inp("x", "LREAL")
+    p.out("o_r", "REAL", f"ABS({r})")
+    p.out("o_x", "LREAL", f"ABS({x})")
+    p.out("o_rx", "REAL", f"ABS({r} * 0.0)")
+    nan = float("nan")
+    domains = {"r": lambda rng: rng.choice([-0.0, 0.0, -1.5, 2.0, -nan, nan]),
+               "x": lambda rng: rng.choice([-0.0, 0.0, -1.5, 2.0, -nan, nan])}
+    rng = random.Random(15)
+    events = random_trace(rng, p.inputs, 60, 0.5, domains)
+    assert_equal(compare(openplc, p.text(), events, 60, "abs_zero.st"))
