@@ -205,7 +205,7 @@ class _Gen:
         for v in info.vars.values():
             if v.section in ("VAR_EXTERNAL", "VAR_TEMP"):
                 continue
-            if v.section == "VAR_IN_OUT":
+            if v.section == "VAR_IN_OUT" and not isinstance(v.type, (ArrayT, StructT)):
                 self.emit(2, f"self.{v.key} = {self.value_code(default_value(v.type))}")
                 continue
             self.span = v.decl.span if v.decl else None
@@ -596,9 +596,13 @@ class _Gen:
             if p.section == "VAR_OUTPUT":
                 post.append((self.ex(a.value), p.key))
             elif p.section == "VAR_IN_OUT":
-                self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
-                if isinstance(p.type, (Elem, EnumT)):
-                    post.insert(0, (self.ex(a.value), p.key))
+                # MatIEC's C copies an in-out in before the call and back after it, in its place
+                # among the outputs (declaration order): by value, an ARRAY or STRUCT too
+                if isinstance(p.type, (ArrayT, StructT)):
+                    self.copy_stmt(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
+                else:
+                    self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
+                post.append((self.ex(a.value), p.key))
             elif inline and not reads_self and isinstance(p.type, (Elem, EnumT)):
                 given[p.key] = self.store(a.value, p.type)
             elif isinstance(p.type, (ArrayT, StructT)):

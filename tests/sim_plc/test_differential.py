@@ -549,3 +549,54 @@ def test_abs_of_minus_zero_and_nan_keeps_the_sign(openplc):
     rng = random.Random(15)
     events = random_trace(rng, p.inputs, 60, 0.5, domains)
     assert_equal(compare(openplc, p.text(), events, 60, "abs_zero.st"))
+
+
+IN_OUT_ORDER = """
+FUNCTION_BLOCK FB_IoAfter
+  VAR_OUTPUT
+    o : INT;
+    arr : T_Three;
+  END_VAR
+  VAR_IN_OUT
+    io : INT;
+    ioa : T_Three;
+  END_VAR
+  o := o + 1;
+  io := io + 10;
+  arr[1] := arr[1] + 1;
+  ioa[1] := ioa[1] + 10;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK FB_IoBefore
+  VAR_IN_OUT
+    io : INT;
+    ioa : T_Three;
+  END_VAR
+  VAR_OUTPUT
+    o : INT;
+    arr : T_Three;
+  END_VAR
+  o := o + 1;
+  io := io + 10;
+  arr[1] := arr[1] + 1;
+  ioa[1] := ioa[1] + 10;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_in_outs_are_copied_in_and_back_in_the_order_of_declaration(openplc):
+    """MatIEC's C copies a block's in-out in before the call and back after it, by value (an
+    ARRAY too), in its place among the outputs: an output given to the in-out's own variable
+    wins only if declared after the in-out (random program seed 3008: the array in-out was the
+    caller's list itself, and an elementary one was copied back before the outputs)."""
+    p = Prog("inout_order")
+    v = p.inp("v", "INT")
+    p.locals += ["fa : FB_IoAfter;", "fb : FB_IoBefore;", "a : INT;", "b : INT;", "xa : T_Three;", "xb : T_Three;"]
+    p.body += [f"a := a + {v};", "fa(o => a, io := a, arr => xa, ioa := xa);",
+               "fb(io := b, o => b, ioa := xb, arr => xb);"]
+    for name, expr in [("o_a", "a"), ("o_b", "b"), ("o_xa", "xa[1]"), ("o_xb", "xb[1]"), ("o_fa", "fa.arr[1]")]:
+        p.out(name, "INT", expr)
+    rng = random.Random(16)
+    events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-5, 5)})
+    types = "TYPE\n  T_Three : ARRAY [1..3] OF INT;\nEND_TYPE\n"
+    assert_equal(compare(openplc, types + IN_OUT_ORDER + p.text(), events, 60, "inout_order.st"))
