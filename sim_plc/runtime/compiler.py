@@ -489,7 +489,9 @@ class _Gen:
         step = self.const_int(s.step) if s.step is not None else 1
         if self.unroll(s, key, var, vt, step, assigned, ind):
             return
-        bounds_fixed = (key not in assigned and step not in (None, 0) and
+        # C evaluates the end again before each run, after setting the variable: an end that reads
+        # the variable itself is not fixed
+        bounds_fixed = (key not in assigned and step not in (None, 0) and key not in _names_read(s.end) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
         if bounds_fixed:
             lo_t, hi_t = self.new_tmp(), self.new_tmp()

@@ -18,6 +18,8 @@ def may_overflow(e: A.Expr) -> bool:
     if isinstance(e, A.Binary):
         if e.op in ("AND", "&", "OR", "XOR"):       # ~w of a WORD is negative until cast
             return may_overflow(e.left) or may_overflow(e.right)
+        if e.op == "MOD":                           # C's %: the dividend's sign, no larger than it
+            return may_overflow(e.left)
         return e.op in ("+", "-", "*", "/", "**")
     if isinstance(e, A.Unary):
         return e.op == "-" or (e.op == "NOT" and isinstance(e.rtype, Elem) and e.rtype.category != "BOOL")

@@ -600,3 +600,34 @@ def test_in_outs_are_copied_in_and_back_in_the_order_of_declaration(openplc):
     events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-5, 5)})
     types = "TYPE\n  T_Three : ARRAY [1..3] OF INT;\nEND_TYPE\n"
     assert_equal(compare(openplc, types + IN_OUT_ORDER + p.text(), events, 60, "inout_order.st"))
+
+
+def test_a_for_loops_end_that_reads_its_own_variable_is_evaluated_before_each_run(openplc):
+    """C evaluates a FOR loop's end again before each run, after setting the variable: an end
+    that reads the variable is not a fixed bound (random program seed 2106: FOR k := 1 TO
+    LIMIT(0, k, 2) ran twice in C, not at all when the end was taken once with k's old value)."""
+    p = Prog("for_end_self")
+    n = p.inp("n", "INT")
+    p.locals += ["k : INT;", "j : INT;", "runs : INT;"]
+    p.body += [f"k := {n};", "runs := 0;", "FOR k := 1 TO LIMIT(0, k, 2) DO", "  runs := runs + 1;", "END_FOR;",
+               f"j := {n};", "FOR j := 5 TO MAX(j - 2, 0) BY -1 DO", "  runs := runs + 10;", "END_FOR;"]
+    p.out("o_k", "INT", "k")
+    p.out("o_j", "INT", "j")
+    p.out("o_runs", "INT", "runs")
+    rng = random.Random(17)
+    events = random_trace(rng, p.inputs, 60, 0.5, {"n": lambda rng: rng.randint(-3, 8)})
+    assert_equal(compare(openplc, p.text(), events, 60, "for_end_self.st"))
+
+
+def test_mod_of_a_value_outside_its_type_is_wrapped_where_c_casts_it(openplc):
+    """(100 - u) MOD 19 of a UINT u is computed in C's int: negative, as the dividend; passed to
+    MIN (a UINT parameter) it wraps to 65521 and more. The MOD was taken to need no wrap, so MIN
+    compared -15 (random program seed 2073: 65533 for 2292)."""
+    p = Prog("mod_wrap")
+    u, i = p.inp("u", "UINT"), p.inp("i", "INT")
+    p.out("o_min", "UINT", f"MIN((100 - {u}) MOD 19, 2292)")
+    p.out("o_max", "INT", f"MAX(({i} + 32000) MOD 30000, -5)")
+    p.out("o_sel", "UINT", f"SEL({u} > 5, UINT#3, ({u} - 200) MOD 7)")
+    rng = random.Random(18)
+    events = random_trace(rng, p.inputs, 80, 0.5)
+    assert_equal(compare(openplc, p.text(), events, 80, "mod_wrap.st"))
