@@ -288,7 +288,7 @@ class Gen:
         if t in SIGNED and r.random() < 0.3:
             v = -v
         v = max(lo, min(hi, v))
-        if r.random() < 0.15:
+        if r.random() < 0.15 or v > C_INT[1]:      # an untyped literal past C's int is a C long (fuzz-findings.md)
             return Ex(f"{t}#{v}", t, v, v)
         return Ex(f"({v})" if v < 0 else str(v), t, v, v, literal=True)
 
