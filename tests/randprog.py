@@ -303,6 +303,7 @@ class Gen:
         e = self.typed(e)
         if e.type in REALS:
             return Ex(f"LIMIT({-k!r}, {e.text}, {k!r})", e.type, max(e.lo, -k) if e.lo >= -k else -k, min(e.hi, k))
+        k = min(k, INT_RANGE[e.type][1])
         lo = 0 if e.type in ("UINT", "UDINT", "WORD") else -int(k)
         lo_t = f"({lo})" if lo < 0 else str(lo)
         return Ex(f"LIMIT({lo_t}, {e.text}, {int(k)})", e.type, lo, int(k))
@@ -739,7 +740,9 @@ class Gen:
         fb.inputs = [Var(self.fresh("in"), t, init=self.maybe_init(t)) for t in
                      (self.any_type() for _ in range(self.rng.randint(1, 4)))]
         fb.outputs = [Var(self.fresh("out"), self.any_type()) for _ in range(self.rng.randint(1, 3))]
-        fb.inouts = [Var(self.fresh("io"), self.any_type()) for _ in range(self.rng.choice((0, 0, 1)))]
+        fb.inouts = [Var(self.fresh("io"), self.any_type()) for _ in range(self.rng.choice((0, 0, 1, 2)))]
+        if len(fb.inouts) == 2 and self.chance(0.5):         # one variable may be given to both
+            fb.inouts[1].type = fb.inouts[0].type
         local = [Var(self.fresh("lv"), t, init=self.maybe_init(t)) for t in
                  (self.any_type() for _ in range(self.rng.randint(1, 4)))]
         sc = Scope("FUNCTION_BLOCK", [*fb.inputs, *fb.outputs, *fb.inouts, *local], funcs=list(self.funcs))
