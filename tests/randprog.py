@@ -53,7 +53,7 @@ FITS = {"INT": (-30000.0, 30000.0), "DINT": (-2.0e9, 2.0e9), "UINT": (0.0, 65000
 @dataclass(frozen=True)
 class ArrT:
     name: str
-    elem: str
+    elem: Union[str, "StructT"]
     n: int
 
 
@@ -192,6 +192,10 @@ class Gen:
             lines.append(f"  {s.name} : STRUCT")
             lines += [f"    {f} : {type_name(ft)};" for f, ft in s.fields]
             lines.append("  END_STRUCT;")
+        if self.chance(0.5):                                # an ARRAY of a STRUCT
+            a = ArrT(self.fresh("T_A"), self.rng.choice(self.structs), self.rng.randint(2, 3))
+            self.arrays.append(a)
+            lines.append(f"  {a.name} : ARRAY [1..{a.n}] OF {type_name(a.elem)};")
         lines.append("END_TYPE")
         return "\n".join(lines) + "\n"
 
@@ -208,9 +212,9 @@ class Gen:
     def leaves(self, base: str, t: Type) -> list[tuple[str, str, tuple[int, ...]]]:
         """The elementary parts of a place: a text with {} for each index, its type, each index's bound."""
         if isinstance(t, str):
-            return [(base.replace("{", "{{").replace("}", "}}"), t, ())]
+            return [(base, t, ())]
         if isinstance(t, ArrT):
-            return [(base + "[{}]", t.elem, (t.n,))]
+            return [(tmpl, lt, (t.n,) + ns) for tmpl, lt, ns in self.leaves(base + "[{}]", t.elem)]
         out = []
         for f, ft in t.fields:
             out += self.leaves(f"{base}.{f}", ft)
@@ -745,7 +749,9 @@ class Gen:
             fb.inouts[1].type = fb.inouts[0].type
         local = [Var(self.fresh("lv"), t, init=self.maybe_init(t)) for t in
                  (self.any_type() for _ in range(self.rng.randint(1, 4)))]
-        sc = Scope("FUNCTION_BLOCK", [*fb.inputs, *fb.outputs, *fb.inouts, *local], funcs=list(self.funcs))
+        # MatIEC takes VAR_TEMPs of elementary types without initial values only (fuzz-findings.md)
+        temps = [Var(self.fresh("tv"), self.elem_type()) for _ in range(self.rng.choice((0, 0, 1, 2)))]
+        sc = Scope("FUNCTION_BLOCK", [*fb.inputs, *fb.outputs, *fb.inouts, *local, *temps], funcs=list(self.funcs))
         decls = [self.var_decl(v) for v in local]
         self.loop_vars(sc, decls)
         self.instances(sc, decls, 2)
@@ -767,6 +773,7 @@ class Gen:
                           *section("VAR_OUTPUT", [self.var_decl(v) for v in fb.outputs]),
                           *section("VAR_IN_OUT", [self.var_decl(v) for v in fb.inouts]),
                           *section("VAR", decls),
+                          *section("VAR_TEMP", [self.var_decl(v) for v in temps]),
                           *indent(body), "END_FUNCTION_BLOCK", ""])
 
     def gen_program(self, seed: int) -> Prog:
