@@ -419,8 +419,8 @@ class _Gen:
                 self.emit(ind, "else:")
                 self.block(s.else_body, ind + 1)
         elif isinstance(s, A.Case):
-            sel = self.new_tmp()
-            self.emit(ind, f"{sel} = {self.ex(s.subject)}")
+            sel = self.new_tmp()        # C stores the selector in a variable of its type: it wraps
+            self.emit(ind, f"{sel} = {self.store(s.subject, s.subject.rtype)}")
             first = True
             for cl in s.clauses:
                 conds = []

@@ -631,3 +631,21 @@ def test_mod_of_a_value_outside_its_type_is_wrapped_where_c_casts_it(openplc):
     rng = random.Random(18)
     events = random_trace(rng, p.inputs, 80, 0.5)
     assert_equal(compare(openplc, p.text(), events, 80, "mod_wrap.st"))
+
+
+def test_a_case_selector_is_wrapped_to_its_type(openplc):
+    """MatIEC stores a CASE selector in a variable of its type (UINT __case_expression = x + 5;):
+    a UINT x + 5 computed in C's int wraps before the labels are compared (random program seed
+    5100: x = 65535 took the 3..5 branch in C, none in the soft PLC)."""
+    p = Prog("case_wrap")
+    u, i = p.inp("u", "UINT"), p.inp("i", "INT")
+    p.locals += ["a : INT;", "b : INT;"]
+    p.body += [f"CASE {u} + 5 OF", "  0..1: a := 1;", "  3..5: a := 2;", "ELSE", "  a := 0;", "END_CASE;",
+               f"CASE {i} * 2 OF", "  -2: b := 1;", "  4: b := 2;", "ELSE", "  b := 0;", "END_CASE;"]
+    p.out("o_a", "INT", "a")
+    p.out("o_b", "INT", "b")
+    domains = {"u": lambda rng: rng.choice([65531, 65535, 65532, 0, 1, 7]),
+               "i": lambda rng: rng.choice([32767, -32767, -1, 2, 32766, -32766])}
+    rng = random.Random(19)
+    events = random_trace(rng, p.inputs, 60, 0.5, domains)
+    assert_equal(compare(openplc, p.text(), events, 60, "case_wrap.st"))
