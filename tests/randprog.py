@@ -60,7 +60,7 @@ class ArrT:
 @dataclass(frozen=True)
 class StructT:
     name: str
-    fields: tuple[tuple[str, Union[str, ArrT]], ...]
+    fields: tuple[tuple[str, Union[str, ArrT, "StructT"]], ...]
 
 
 Type = Union[str, ArrT, StructT]
@@ -180,9 +180,12 @@ class Gen:
             self.arrays.append(ArrT(self.fresh("T_A"), self.rng.choice(("INT", "DINT", "REAL", "BOOL", "UINT", "LREAL")),
                                     self.rng.randint(2, 5)))
         for _ in range(self.rng.randint(1, 2)):
-            fields: list[tuple[str, Union[str, ArrT]]] = []
+            fields: list[tuple[str, Union[str, ArrT, StructT]]] = []
             for j in range(self.rng.randint(2, 4)):
-                ft: Union[str, ArrT] = self.rng.choice(self.arrays) if self.chance(0.25) else self.elem_type()
+                pick = self.rng.random()
+                ft: Union[str, ArrT, StructT] = (self.rng.choice(self.arrays) if pick < 0.2 else
+                                                 self.rng.choice(self.structs) if pick < 0.3 and self.structs
+                                                 else self.elem_type())
                 fields.append((f"f{j + 1}", ft))
             self.structs.append(StructT(self.fresh("T_S"), tuple(fields)))
         lines = ["TYPE"]
@@ -345,7 +348,7 @@ class Gen:
         return Ex(f"({a.text} {op} {b.text})", t, lo, hi)
 
     def divisor(self, t: str, sc: Scope, d: int) -> Ex:
-        """A value C may divide by: positive (the integers), at least 1 in magnitude (REALs)."""
+        """A value C may divide by: not 0 nor -1 (the integers), at least 1 in magnitude (REALs)."""
         if t in REALS:
             if self.chance(0.5):
                 x = self.rng.choice((2.0, 3.0, 0.5, 10.0, -4.0, 7.5))
@@ -353,6 +356,9 @@ class Gen:
             e = self.expr(t, sc, d - 1)
             m = max(abs(e.lo), abs(e.hi))
             return Ex(f"(ABS({e.text}) + 1.0)", t, 1.0, m + 1.0)
+        if t in SIGNED and self.chance(0.2):           # C truncates towards zero; % has the dividend's sign
+            v = self.rng.randint(-20, -2)
+            return Ex(f"({v})", t, v, v, literal=True)
         if self.chance(0.5):
             v = self.rng.randint(1, 20)
             return Ex(str(v), t, v, v, literal=True)
@@ -365,11 +371,14 @@ class Gen:
         if t in REALS:
             m = max(abs(a.lo), abs(a.hi)) / min(abs(b.lo), abs(b.hi))
             return Ex(f"({a.text} / {b.text})", t, -m, m)
+        if b.lo < 0:
+            m = max(abs(a.lo), abs(a.hi))
+            return Ex(f"({a.text} / {b.text})", t, -m, m)
         return Ex(f"({a.text} / {b.text})", t, min(a.lo, 0), max(a.hi, 0))
 
     def mod(self, t: str, sc: Scope, d: int) -> Ex:
         a, b = self.both(self.expr(t, sc, d - 1), self.divisor(t, sc, d))
-        m = b.hi - 1
+        m = max(abs(b.lo), abs(b.hi)) - 1
         return Ex(f"({a.text} MOD {b.text})", t, 0 if a.lo >= 0 else -m, m if a.hi > 0 else 0)
 
     def neg(self, t: str, sc: Scope, d: int) -> Ex:
