@@ -960,8 +960,9 @@ class _Gen:
         if key == "ABS" and isinstance(t, Elem) and t.category == "REAL":
             x = self.new_tmp()          # as C's op < 0 ? -op : op: -0.0 and a NaN keep their sign
             return f"(-{x} if ({x} := {codes[0]}) < 0 else {x})"
-        if key == "ABS":
-            return f"abs({codes[0]})"
+        if key == "ABS":            # C's ABS returns its type: ABS(INT#-32768) is -32768 again
+            wrapped = isinstance(t, Elem) and t.category == "INT" and t.signed and t is not ANY_INT
+            return self.wrap(f"abs({codes[0]})", t) if wrapped else f"abs({codes[0]})"
         if key in LIBM:
             bits = t.bits if isinstance(t, Elem) and t.category == "REAL" else 64
             fn = f"_{key}_{bits}"

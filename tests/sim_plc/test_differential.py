@@ -649,3 +649,22 @@ def test_a_case_selector_is_wrapped_to_its_type(openplc):
     rng = random.Random(19)
     events = random_trace(rng, p.inputs, 60, 0.5, domains)
     assert_equal(compare(openplc, p.text(), events, 60, "case_wrap.st"))
+
+
+def test_abs_of_the_most_negative_value_is_that_value_again(openplc):
+    """C's ABS of an INT returns an INT: ABS(-32768) is 32768 in C's int, -32768 once returned,
+    and a MOD, division or comparison of it sees -32768 (random program seed 20141:
+    -(ABS(x) MOD (-5)) was -3 for 3)."""
+    p = Prog("abs_min")
+    i, s, d = p.inp("i", "INT"), p.inp("s", "SINT"), p.inp("d", "DINT")
+    p.out("o_mod", "INT", f"-(ABS({i}) MOD (-5))")
+    p.out("o_div", "INT", f"ABS({i}) / 3")
+    p.out("o_cmp", "BOOL", f"ABS({i}) > 0")
+    p.out("o_smod", "SINT", f"ABS({s}) MOD 7")
+    p.out("o_dmod", "DINT", f"ABS(LIMIT(-100000, {d}, 100000)) MOD 7")
+    domains = {"i": lambda rng: rng.choice([-32768, -32767, 5, -9, 32767]),
+               "s_w": lambda rng: rng.choice([-128, -127, 3, -4]),
+               "d": lambda rng: rng.randint(-200000, 200000)}
+    rng = random.Random(20)
+    events = random_trace(rng, p.inputs, 60, 0.5, domains)
+    assert_equal(compare(openplc, p.text(), events, 60, "abs_min.st"))
