@@ -74,6 +74,7 @@ class Ex:
     lo: float = 0
     hi: float = 0
     literal: bool = False            # an untyped literal: its type comes from the context
+    const: bool = False              # a literal, typed or not, or the negation of one
 
 
 @dataclass
@@ -283,27 +284,27 @@ class Gen:
             return Ex(r.choice(("TRUE", "FALSE")), t)
         if t == "WORD":
             v = r.choice((0, 1, 0xFF, 0xFF00, 0xFFFF, 0x8000, r.randint(0, 0xFFFF)))
-            return Ex(f"16#{v:04X}", t, v, v, literal=True)
+            return Ex(f"16#{v:04X}", t, v, v, literal=True, const=True)
         if t in REALS:
             x = r.choice((0.0, 0.1, 0.5, 1.5, 2.5, -2.5, 0.25, 3.0, 100.0, 1.0e-3, round(r.uniform(-1000, 1000), 3)))
             text = f"{x!r}" if "e" not in repr(x) else f"{x:.6f}"
             if r.random() < 0.2:
-                return Ex(f"{t}#{text}", t, x, x)
-            return Ex(f"({text})" if x < 0 else text, t, x, x, literal=True)
+                return Ex(f"{t}#{text}", t, x, x, const=True)
+            return Ex(f"({text})" if x < 0 else text, t, x, x, literal=True, const=True)
         lo, hi = INT_RANGE[t]
         v = r.choice((0, 1, 2, 3, 5, 7, 10, 100, r.randint(-300, 300), r.randint(lo, hi)))
         if t in SIGNED and r.random() < 0.3:
             v = -v
         v = max(lo, min(hi, v))
         if r.random() < 0.15 or v > C_INT[1]:      # an untyped literal past C's int is a C long (fuzz-findings.md)
-            return Ex(f"{t}#{v}", t, v, v)
-        return Ex(f"({v})" if v < 0 else str(v), t, v, v, literal=True)
+            return Ex(f"{t}#{v}", t, v, v, const=True)
+        return Ex(f"({v})" if v < 0 else str(v), t, v, v, literal=True, const=True)
 
     def typed(self, e: Ex) -> Ex:
         """A literal given its type, where the context would not give it one."""
         if not e.literal:
             return e
-        return Ex(f"{e.type}#{e.text.strip('()')}", e.type, e.lo, e.hi)
+        return Ex(f"{e.type}#{e.text.strip('()')}", e.type, e.lo, e.hi, const=True)
 
     def narrow(self, e: Ex, k: float) -> Ex:
         """LIMIT(-k, e, k) (0 for an unsigned type): the bounds C computes the next step in."""
@@ -330,6 +331,8 @@ class Gen:
     def arith(self, t: str, sc: Scope, d: int) -> Ex:
         op = self.rng.choice("+-*")
         a, b = self.both(self.expr(t, sc, d - 1), self.expr(t, sc, d - 1))
+        if a.const and b.const:
+            return a                # MatIEC folds constants and refuses a result its type does not hold
         for _ in range(2):
             if op == "+":
                 lo, hi = a.lo + b.lo, a.hi + b.hi
@@ -352,22 +355,24 @@ class Gen:
         if t in REALS:
             if self.chance(0.5):
                 x = self.rng.choice((2.0, 3.0, 0.5, 10.0, -4.0, 7.5))
-                return Ex(f"({x!r})" if x < 0 else repr(x), t, x, x, literal=True)
+                return Ex(f"({x!r})" if x < 0 else repr(x), t, x, x, literal=True, const=True)
             e = self.expr(t, sc, d - 1)
             m = max(abs(e.lo), abs(e.hi))
             return Ex(f"(ABS({e.text}) + 1.0)", t, 1.0, m + 1.0)
         if t in SIGNED and self.chance(0.2):           # C truncates towards zero; % has the dividend's sign
             v = self.rng.randint(-20, -2)
-            return Ex(f"({v})", t, v, v, literal=True)
+            return Ex(f"({v})", t, v, v, literal=True, const=True)
         if self.chance(0.5):
             v = self.rng.randint(1, 20)
-            return Ex(str(v), t, v, v, literal=True)
+            return Ex(str(v), t, v, v, literal=True, const=True)
         e = self.expr(t, sc, d - 1)
         m = self.rng.choice((3, 10, 100, 1000))
         return Ex(f"LIMIT(1, {e.text}, {m})", t, 1, m)
 
     def div(self, t: str, sc: Scope, d: int) -> Ex:
         a, b = self.both(self.expr(t, sc, d - 1), self.divisor(t, sc, d))
+        if a.const and b.const:
+            return a
         if t in REALS:
             m = max(abs(a.lo), abs(a.hi)) / min(abs(b.lo), abs(b.hi))
             return Ex(f"({a.text} / {b.text})", t, -m, m)
@@ -378,6 +383,8 @@ class Gen:
 
     def mod(self, t: str, sc: Scope, d: int) -> Ex:
         a, b = self.both(self.expr(t, sc, d - 1), self.divisor(t, sc, d))
+        if a.const and b.const:
+            return a
         m = max(abs(b.lo), abs(b.hi)) - 1
         return Ex(f"({a.text} MOD {b.text})", t, 0 if a.lo >= 0 else -m, m if a.hi > 0 else 0)
 
@@ -387,7 +394,7 @@ class Gen:
             a = self.narrow(a, 2.0**30)
         if a.lo == a.hi and t in INT_RANGE and -a.lo > INT_RANGE[t][1]:
             return a
-        return Ex(f"(-{a.text})", t, -a.hi, -a.lo)
+        return Ex(f"(-{a.text})", t, -a.hi, -a.lo, const=a.const)
 
     def abs_(self, t: str, sc: Scope, d: int) -> Ex:
         a = self.expr(t, sc, d - 1)
@@ -574,6 +581,9 @@ class Gen:
     def case_stmt(self, sc: Scope, depth: int) -> list[str]:
         t = self.rng.choice(("INT", "INT", "DINT", "UINT"))
         e = self.expr(t, sc, self.edepth())
+        if e.const:             # MatIEC makes a constant selector a ULINT: negative labels never match
+            t = "INT"
+            e = self.read(t, sc, 1) or e      # every scope has INT loop variables
         if self.chance(0.5):
             e = Ex(f"({e.text} MOD 10)", t)
         values = list(range(-3 if t in SIGNED else 0, 10))
