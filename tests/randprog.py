@@ -23,8 +23,9 @@ instances' outputs into dbg outputs at the start of its body, and the program pu
 elementary leaf it can reach (variables, array elements, struct fields, instance members) on a
 located output at the end of each scan.
 
-`python tests/randprog.py FIRST LAST` runs seeds FIRST..LAST-1 against MatIEC and prints each
-one that differs or is refused (the toolchain is needed, as for the differential suite).
+`PYTHONPATH=. python tests/randprog.py FIRST LAST [NSCANS]` runs seeds FIRST..LAST-1 against
+MatIEC and prints each one that differs or is refused (the toolchain is needed, as for the
+differential suite; PYTHONPATH makes it the checkout's sim_plc, not an installed one).
 """
 from __future__ import annotations
 

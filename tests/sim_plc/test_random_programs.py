@@ -3,7 +3,7 @@ inputs, outputs, in-outs and locals of elementary, ARRAY and STRUCT types, neste
 timers, functions, loops, CASE, EXIT, RETURN) and a random trace of its located inputs; the soft
 PLC must match MatIEC's C on every located variable after every scan, bit for bit.
 
-To hunt over more seeds: `python tests/randprog.py FIRST LAST [NSCANS]`.
+To hunt over more seeds: `PYTHONPATH=. python tests/randprog.py FIRST LAST [NSCANS]`.
 """
 from __future__ import annotations
 
