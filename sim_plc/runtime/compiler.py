@@ -205,7 +205,7 @@ class _Gen:
         for v in info.vars.values():
             if v.section in ("VAR_EXTERNAL", "VAR_TEMP"):
                 continue
-            if v.section == "VAR_IN_OUT":
+            if v.section == "VAR_IN_OUT" and not isinstance(v.type, (ArrayT, StructT)):
                 self.emit(2, f"self.{v.key} = {self.value_code(default_value(v.type))}")
                 continue
             self.span = v.decl.span if v.decl else None
@@ -419,8 +419,8 @@ class _Gen:
                 self.emit(ind, "else:")
                 self.block(s.else_body, ind + 1)
         elif isinstance(s, A.Case):
-            sel = self.new_tmp()
-            self.emit(ind, f"{sel} = {self.ex(s.subject)}")
+            sel = self.new_tmp()        # C stores the selector in a variable of its type: it wraps
+            self.emit(ind, f"{sel} = {self.store(s.subject, s.subject.rtype)}")
             first = True
             for cl in s.clauses:
                 conds = []
@@ -489,7 +489,9 @@ class _Gen:
         step = self.const_int(s.step) if s.step is not None else 1
         if self.unroll(s, key, var, vt, step, assigned, ind):
             return
-        bounds_fixed = (key not in assigned and step not in (None, 0) and
+        # C evaluates the end again before each run, after setting the variable: an end that reads
+        # the variable itself is not fixed
+        bounds_fixed = (key not in assigned and step not in (None, 0) and key not in _names_read(s.end) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
         if bounds_fixed:
             lo_t, hi_t = self.new_tmp(), self.new_tmp()
@@ -528,7 +530,7 @@ class _Gen:
         the variable still takes each value, and the one past the end, as the loop gives it."""
         v = self.info.vars.get(key)
         if (step in (None, 0) or key in assigned or v is None or v.section not in ("VAR", "VAR_TEMP")
-                or not isinstance(vt, Elem) or _exits(s.body)):
+                or not isinstance(vt, Elem) or _exits(s.body) or has_return(s.body)):
             return False
         ends = [self.const_int(x) if (r := self.int_range(x)) is None or r[0] != r[1] else r[0] for x in (s.start, s.end)]
         if None in ends:
@@ -586,15 +588,24 @@ class _Gen:
         pou = callee.pou
         inline = self.can_inline(pou)
         post, given = [], {}
-        for a in c.args:
+        # C sets the inputs and takes the outputs in the block's order of declaration, not the
+        # call's: an input given its own instance's member must see the ones set before it
+        order = {k: i for i, k in enumerate(pou.vars)}
+        args = sorted(c.args, key=lambda a: order[a.name.upper()])
+        reads_self = any(callee.instance.key in _names_read(a.value) for a in args if not a.output)
+        for a in args:
             p = pou.vars[a.name.upper()]
             if p.section == "VAR_OUTPUT":
                 post.append((self.ex(a.value), p.key))
             elif p.section == "VAR_IN_OUT":
-                self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
-                if isinstance(p.type, (Elem, EnumT)):
-                    post.insert(0, (self.ex(a.value), p.key))
-            elif inline and isinstance(p.type, (Elem, EnumT)):
+                # MatIEC's C copies an in-out in before the call and back after it, in its place
+                # among the outputs (declaration order): by value, an ARRAY or STRUCT too
+                if isinstance(p.type, (ArrayT, StructT)):
+                    self.copy_stmt(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
+                else:
+                    self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
+                post.append((self.ex(a.value), p.key))
+            elif inline and not reads_self and isinstance(p.type, (Elem, EnumT)):
                 given[p.key] = self.store(a.value, p.type)
             elif isinstance(p.type, (ArrayT, StructT)):
                 # C copies an ARRAY or STRUCT input in: the instance must not share the caller's
@@ -946,8 +957,12 @@ class _Gen:
         codes = [self.arg(v) for v in vals]
         t = e.rtype
         at = vals[0].rtype if vals else None
-        if key == "ABS":
-            return f"abs({codes[0]})"
+        if key == "ABS" and isinstance(t, Elem) and t.category == "REAL":
+            x = self.new_tmp()          # as C's op < 0 ? -op : op: -0.0 and a NaN keep their sign
+            return f"(-{x} if ({x} := {codes[0]}) < 0 else {x})"
+        if key == "ABS":            # C's ABS returns its type: ABS(INT#-32768) is -32768 again
+            wrapped = isinstance(t, Elem) and t.category == "INT" and t.signed and t is not ANY_INT
+            return self.wrap(f"abs({codes[0]})", t) if wrapped else f"abs({codes[0]})"
         if key in LIBM:
             bits = t.bits if isinstance(t, Elem) and t.category == "REAL" else 64
             fn = f"_{key}_{bits}"
@@ -1077,6 +1092,12 @@ def _real_test(e: A.Expr) -> bool:
             return real_cmp(x.left) or real_cmp(x.right)
         return isinstance(x, A.Binary) and x.op in ("=", "<>", "<", "<=", ">", ">=") and real32(x.left.rtype)
     return real_cmp(e)
+
+
+def _names_read(e: A.Expr) -> set[str]:
+    used: set[str] = set()
+    collect_names([A.Assign(e.span, e, e)], used, set())
+    return used
 
 
 def _exits(stmts) -> bool:

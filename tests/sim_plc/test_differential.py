@@ -463,3 +463,208 @@ def test_array_and_struct_outputs_are_copied_out(openplc):
     events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-50, 50)})
     assert_equal(compare(openplc, INPUT_COPY + OUTPUT_COPY + p.text(), events, 60, "outcopy.st"))
 
+
+
+# ------------------------------------------------------------------ found by the random programs (tests/randprog.py)
+RETURN_IN_FOR = """
+FUNCTION_BLOCK FB_RetFor
+  VAR_INPUT
+    go : BOOL;
+  END_VAR
+  VAR_OUTPUT
+    kout : INT;
+  END_VAR
+  VAR
+    k : INT;
+  END_VAR
+  kout := k;
+  FOR k := 1 TO 5 DO
+    IF go THEN
+      RETURN;
+    END_IF;
+  END_FOR;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_return_inside_a_for_loop_of_constant_bounds_leaves_its_variable(openplc):
+    """A RETURN in a FOR loop of constant bounds leaves the loop variable at the value of that
+    run (1 here), as C's loop does; the loop written out stored it only after its last run, so a
+    RETURN left the old value (random program seed 6: 0 for 1)."""
+    p = Prog("retfor")
+    go = p.inp("go", "BOOL")
+    p.locals.append("r : FB_RetFor;")
+    p.body.append(f"r(go := {go});")
+    p.out("o_k", "INT", "r.kout")
+    rng = random.Random(13)
+    events = random_trace(rng, p.inputs, 60, 0.3)
+    assert_equal(compare(openplc, RETURN_IN_FOR + p.text(), events, 60, "retfor.st"))
+
+
+ARG_ORDER = """
+FUNCTION_BLOCK FB_Order
+  VAR_INPUT
+    b : INT;
+    a : INT;
+  END_VAR
+  VAR_OUTPUT
+    s : INT;
+    y : INT;
+    z : INT;
+  END_VAR
+  s := a * 10 + b;
+  y := a;
+  z := b;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_call_arguments_are_taken_in_the_blocks_order_of_declaration(openplc):
+    """MatIEC sets a call's inputs and takes its outputs in the order the block declares them,
+    whatever the call's order: an input given its own instance's other input sees it set only if
+    declared after it, and two outputs given to one variable leave the one declared last (random
+    program seed 10: f(a := x, b := f.a) gave b the new a)."""
+    p = Prog("argorder")
+    x = p.inp("x", "INT")
+    p.locals += ["f : FB_Order;", "g : FB_Order;", "v : INT;", "w : INT;"]
+    p.body += [f"f(a := {x}, b := f.a);", f"g(b := g.a, a := {x} + 1, z => v, y => v);", "g(y => w, z => w);"]
+    for name, expr in [("o_fs", "f.s"), ("o_gs", "g.s"), ("o_v", "v"), ("o_w", "w")]:
+        p.out(name, "INT", expr)
+    rng = random.Random(14)
+    events = random_trace(rng, p.inputs, 60, 0.3, {"x": lambda rng: rng.randint(-300, 300)})
+    assert_equal(compare(openplc, ARG_ORDER + p.text(), events, 60, "argorder.st"))
+
+
+def test_abs_of_minus_zero_and_nan_keeps_the_sign(openplc):
+    """MatIEC's ABS is op < 0 ? -op : op: ABS(-0.0) is -0.0 and a NaN keeps its sign bit; Python's
+    abs cleared it (random program seed 5: 0.0 for -0.0)."""
+    p = Prog("abs_zero")
+    r, x = p.inp("r", "REAL"), p.inp("x", "LREAL")
+    p.out("o_r", "REAL", f"ABS({r})")
+    p.out("o_x", "LREAL", f"ABS({x})")
+    p.out("o_rx", "REAL", f"ABS({r} * 0.0)")
+    nan = float("nan")
+    domains = {"r": lambda rng: rng.choice([-0.0, 0.0, -1.5, 2.0, -nan, nan]),
+               "x": lambda rng: rng.choice([-0.0, 0.0, -1.5, 2.0, -nan, nan])}
+    rng = random.Random(15)
+    events = random_trace(rng, p.inputs, 60, 0.5, domains)
+    assert_equal(compare(openplc, p.text(), events, 60, "abs_zero.st"))
+
+
+IN_OUT_ORDER = """
+FUNCTION_BLOCK FB_IoAfter
+  VAR_OUTPUT
+    o : INT;
+    arr : T_Three;
+  END_VAR
+  VAR_IN_OUT
+    io : INT;
+    ioa : T_Three;
+  END_VAR
+  o := o + 1;
+  io := io + 10;
+  arr[1] := arr[1] + 1;
+  ioa[1] := ioa[1] + 10;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK FB_IoBefore
+  VAR_IN_OUT
+    io : INT;
+    ioa : T_Three;
+  END_VAR
+  VAR_OUTPUT
+    o : INT;
+    arr : T_Three;
+  END_VAR
+  o := o + 1;
+  io := io + 10;
+  arr[1] := arr[1] + 1;
+  ioa[1] := ioa[1] + 10;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_in_outs_are_copied_in_and_back_in_the_order_of_declaration(openplc):
+    """MatIEC's C copies a block's in-out in before the call and back after it, by value (an
+    ARRAY too), in its place among the outputs: an output given to the in-out's own variable
+    wins only if declared after the in-out (random program seed 3008: the array in-out was the
+    caller's list itself, and an elementary one was copied back before the outputs)."""
+    p = Prog("inout_order")
+    v = p.inp("v", "INT")
+    p.locals += ["fa : FB_IoAfter;", "fb : FB_IoBefore;", "a : INT;", "b : INT;", "xa : T_Three;", "xb : T_Three;"]
+    p.body += [f"a := a + {v};", "fa(o => a, io := a, arr => xa, ioa := xa);",
+               "fb(io := b, o => b, ioa := xb, arr => xb);"]
+    for name, expr in [("o_a", "a"), ("o_b", "b"), ("o_xa", "xa[1]"), ("o_xb", "xb[1]"), ("o_fa", "fa.arr[1]")]:
+        p.out(name, "INT", expr)
+    rng = random.Random(16)
+    events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-5, 5)})
+    types = "TYPE\n  T_Three : ARRAY [1..3] OF INT;\nEND_TYPE\n"
+    assert_equal(compare(openplc, types + IN_OUT_ORDER + p.text(), events, 60, "inout_order.st"))
+
+
+def test_a_for_loops_end_that_reads_its_own_variable_is_evaluated_before_each_run(openplc):
+    """C evaluates a FOR loop's end again before each run, after setting the variable: an end
+    that reads the variable is not a fixed bound (random program seed 2106: FOR k := 1 TO
+    LIMIT(0, k, 2) ran twice in C, not at all when the end was taken once with k's old value)."""
+    p = Prog("for_end_self")
+    n = p.inp("n", "INT")
+    p.locals += ["k : INT;", "j : INT;", "runs : INT;"]
+    p.body += [f"k := {n};", "runs := 0;", "FOR k := 1 TO LIMIT(0, k, 2) DO", "  runs := runs + 1;", "END_FOR;",
+               f"j := {n};", "FOR j := 5 TO MAX(j - 2, 0) BY -1 DO", "  runs := runs + 10;", "END_FOR;"]
+    p.out("o_k", "INT", "k")
+    p.out("o_j", "INT", "j")
+    p.out("o_runs", "INT", "runs")
+    rng = random.Random(17)
+    events = random_trace(rng, p.inputs, 60, 0.5, {"n": lambda rng: rng.randint(-3, 8)})
+    assert_equal(compare(openplc, p.text(), events, 60, "for_end_self.st"))
+
+
+def test_mod_of_a_value_outside_its_type_is_wrapped_where_c_casts_it(openplc):
+    """(100 - u) MOD 19 of a UINT u is computed in C's int: negative, as the dividend; passed to
+    MIN (a UINT parameter) it wraps to 65521 and more. The MOD was taken to need no wrap, so MIN
+    compared -15 (random program seed 2073: 65533 for 2292)."""
+    p = Prog("mod_wrap")
+    u, i = p.inp("u", "UINT"), p.inp("i", "INT")
+    p.out("o_min", "UINT", f"MIN((100 - {u}) MOD 19, 2292)")
+    p.out("o_max", "INT", f"MAX(({i} + 32000) MOD 30000, -5)")
+    p.out("o_sel", "UINT", f"SEL({u} > 5, UINT#3, ({u} - 200) MOD 7)")
+    rng = random.Random(18)
+    events = random_trace(rng, p.inputs, 80, 0.5)
+    assert_equal(compare(openplc, p.text(), events, 80, "mod_wrap.st"))
+
+
+def test_a_case_selector_is_wrapped_to_its_type(openplc):
+    """MatIEC stores a CASE selector in a variable of its type (UINT __case_expression = x + 5;):
+    a UINT x + 5 computed in C's int wraps before the labels are compared (random program seed
+    5100: x = 65535 took the 3..5 branch in C, none in the soft PLC)."""
+    p = Prog("case_wrap")
+    u, i = p.inp("u", "UINT"), p.inp("i", "INT")
+    p.locals += ["a : INT;", "b : INT;"]
+    p.body += [f"CASE {u} + 5 OF", "  0..1: a := 1;", "  3..5: a := 2;", "ELSE", "  a := 0;", "END_CASE;",
+               f"CASE {i} * 2 OF", "  -2: b := 1;", "  4: b := 2;", "ELSE", "  b := 0;", "END_CASE;"]
+    p.out("o_a", "INT", "a")
+    p.out("o_b", "INT", "b")
+    domains = {"u": lambda rng: rng.choice([65531, 65535, 65532, 0, 1, 7]),
+               "i": lambda rng: rng.choice([32767, -32767, -1, 2, 32766, -32766])}
+    rng = random.Random(19)
+    events = random_trace(rng, p.inputs, 60, 0.5, domains)
+    assert_equal(compare(openplc, p.text(), events, 60, "case_wrap.st"))
+
+
+def test_abs_of_the_most_negative_value_is_that_value_again(openplc):
+    """C's ABS of an INT returns an INT: ABS(-32768) is 32768 in C's int, -32768 once returned,
+    and a MOD, division or comparison of it sees -32768 (random program seed 20141:
+    -(ABS(x) MOD (-5)) was -3 for 3)."""
+    p = Prog("abs_min")
+    i, s, d = p.inp("i", "INT"), p.inp("s", "SINT"), p.inp("d", "DINT")
+    p.out("o_mod", "INT", f"-(ABS({i}) MOD (-5))")
+    p.out("o_div", "INT", f"ABS({i}) / 3")
+    p.out("o_cmp", "BOOL", f"ABS({i}) > 0")
+    p.out("o_smod", "SINT", f"ABS({s}) MOD 7")
+    p.out("o_dmod", "DINT", f"ABS(LIMIT(-100000, {d}, 100000)) MOD 7")
+    domains = {"i": lambda rng: rng.choice([-32768, -32767, 5, -9, 32767]),
+               "s_w": lambda rng: rng.choice([-128, -127, 3, -4]),
+               "d": lambda rng: rng.randint(-200000, 200000)}
+    rng = random.Random(20)
+    events = random_trace(rng, p.inputs, 60, 0.5, domains)
+    assert_equal(compare(openplc, p.text(), events, 60, "abs_min.st"))
