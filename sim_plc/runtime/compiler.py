@@ -22,8 +22,8 @@ import numpy as np
 
 from sim_plc.runtime import helpers
 from sim_plc.runtime.fold import Folder
-from sim_plc.runtime.names import (collect_names, count_refs, expanded_size, has_return, invariant, loop_nesting,
-                                    may_overflow, real32, return_in_loop)
+from sim_plc.runtime.names import (collect_names, count_refs, expanded_size, expr_names, has_return, invariant,
+                                    loop_nesting, may_overflow, real32, return_in_loop)
 from sim_plc.runtime.values import copyinto, default_value, mkarr, setf, wrap_value
 from sim_plc.st import ast as A
 from sim_plc.st.model import Model
@@ -491,7 +491,7 @@ class _Gen:
             return
         # C evaluates the end again before each run, after setting the variable: an end that reads
         # the variable itself is not fixed
-        bounds_fixed = (key not in assigned and step not in (None, 0) and key not in _names_read(s.end) and
+        bounds_fixed = (key not in assigned and step not in (None, 0) and key not in expr_names(s.end) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
         if bounds_fixed:
             lo_t, hi_t = self.new_tmp(), self.new_tmp()
@@ -592,7 +592,7 @@ class _Gen:
         # call's: an input given its own instance's member must see the ones set before it
         order = {k: i for i, k in enumerate(pou.vars)}
         args = sorted(c.args, key=lambda a: order[a.name.upper()])
-        reads_self = any(callee.instance.key in _names_read(a.value) for a in args if not a.output)
+        reads_self = any(callee.instance.key in expr_names(a.value) for a in args if not a.output)
         for a in args:
             p = pou.vars[a.name.upper()]
             if p.section == "VAR_OUTPUT":
@@ -1092,12 +1092,6 @@ def _real_test(e: A.Expr) -> bool:
             return real_cmp(x.left) or real_cmp(x.right)
         return isinstance(x, A.Binary) and x.op in ("=", "<>", "<", "<=", ">", ">=") and real32(x.left.rtype)
     return real_cmp(e)
-
-
-def _names_read(e: A.Expr) -> set[str]:
-    used: set[str] = set()
-    collect_names([A.Assign(e.span, e, e)], used, set())
-    return used
 
 
 def _exits(stmts) -> bool:

@@ -47,35 +47,46 @@ def invariant(e: A.Expr, assigned: set[str]) -> bool:
     return False
 
 
+def _collect_expr(e, used: set, assigned: set, write: bool = False) -> None:
+    if e is None:
+        return
+    if isinstance(e, A.Name):
+        used.add(e.name.upper())
+        if write:
+            assigned.add(e.name.upper())
+    elif isinstance(e, A.Member):
+        _collect_expr(e.obj, used, assigned)
+    elif isinstance(e, A.Index):
+        _collect_expr(e.obj, used, assigned)
+        for i in e.indices:
+            _collect_expr(i, used, assigned)
+    elif isinstance(e, A.Unary):
+        _collect_expr(e.operand, used, assigned)
+    elif isinstance(e, A.Binary):
+        _collect_expr(e.left, used, assigned)
+        _collect_expr(e.right, used, assigned)
+    elif isinstance(e, A.Call):
+        used.add(e.name.upper())
+        callee = e.sym
+        for a in e.args:
+            write_arg = a.output
+            if isinstance(callee, Callee) and callee.pou is not None and a.name:
+                p = callee.pou.vars.get(a.name.upper())
+                write_arg = write_arg or (p is not None and p.section == "VAR_IN_OUT")
+            _collect_expr(a.value, used, assigned, write_arg)
+
+
+def expr_names(e: A.Expr) -> set[str]:
+    """Upper-case names an expression reads."""
+    used: set[str] = set()
+    _collect_expr(e, used, set())
+    return used
+
+
 def collect_names(stmts, used: set, assigned: set) -> None:
     """Upper-case names read (used) and written (assigned) by statements, including call outputs."""
     def expr(e, write=False):
-        if e is None:
-            return
-        if isinstance(e, A.Name):
-            used.add(e.name.upper())
-            if write:
-                assigned.add(e.name.upper())
-        elif isinstance(e, A.Member):
-            expr(e.obj)
-        elif isinstance(e, A.Index):
-            expr(e.obj)
-            for i in e.indices:
-                expr(i)
-        elif isinstance(e, A.Unary):
-            expr(e.operand)
-        elif isinstance(e, A.Binary):
-            expr(e.left)
-            expr(e.right)
-        elif isinstance(e, A.Call):
-            used.add(e.name.upper())
-            callee = e.sym
-            for a in e.args:
-                write_arg = a.output
-                if isinstance(callee, Callee) and callee.pou is not None and a.name:
-                    p = callee.pou.vars.get(a.name.upper())
-                    write_arg = write_arg or (p is not None and p.section == "VAR_IN_OUT")
-                expr(a.value, write_arg)
+        _collect_expr(e, used, assigned, write)
 
     for s in stmts:
         if isinstance(s, A.Assign):
