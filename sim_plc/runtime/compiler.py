@@ -420,15 +420,19 @@ class _Gen:
                 self.block(s.else_body, ind + 1)
         elif isinstance(s, A.Case):
             sel = self.new_tmp()        # C stores the selector in a variable of its type: it wraps
-            self.emit(ind, f"{sel} = {self.store(s.subject, s.subject.rtype)}")
+            st = s.subject.rtype
+            # an untyped constant selector MatIEC stores as a ULINT, and C compares the labels
+            # with it as ULINTs: a negative label is 2**64 less its size
+            label = (lambda e: self.wrap(self.ex(e), ELEMENTARY["ULINT"])) if st is ANY_INT else self.ex
+            self.emit(ind, f"{sel} = {label(s.subject) if st is ANY_INT else self.store(s.subject, st)}")
             first = True
             for cl in s.clauses:
                 conds = []
                 for lab in cl.labels:
                     if isinstance(lab, A.CaseRange):
-                        conds.append(f"{self.ex(lab.low)} <= {sel} <= {self.ex(lab.high)}")
+                        conds.append(f"{label(lab.low)} <= {sel} <= {label(lab.high)}")
                     else:
-                        conds.append(f"{sel} == {self.ex(lab)}")
+                        conds.append(f"{sel} == {label(lab)}")
                 self.span = cl.span
                 self.emit(ind, f"{'if' if first else 'elif'} {' or '.join(conds) or 'False'}:")
                 first = False

@@ -668,3 +668,22 @@ def test_abs_of_the_most_negative_value_is_that_value_again(openplc):
     rng = random.Random(20)
     events = random_trace(rng, p.inputs, 60, 0.5, domains)
     assert_equal(compare(openplc, p.text(), events, 60, "abs_min.st"))
+
+
+def test_a_constant_case_selector_is_a_ulint_as_matiec_stores_it(openplc):
+    """MatIEC stores an untyped constant selector as a ULINT (`ULINT __case_expression = 0;`) and C
+    compares the labels with it as ULINTs: a negative label or range bound never matches a small
+    selector, a negative selector is 2**64 less its size (random programs, seeds 10213 and 10333)."""
+    p = Prog("constcase")
+    v = p.inp("v", "INT")
+    p.out("o_zero", "INT")
+    p.out("o_mod", "INT")
+    p.out("o_pos", "INT")
+    p.out("o_neg", "INT")
+    p.body += ["CASE 0 OF -2..0: o_zero := 1; ELSE o_zero := 2; END_CASE;",
+               f"CASE (10 MOD 10) OF -1: o_mod := 1; 0: o_mod := {v}; ELSE o_mod := 3; END_CASE;",
+               f"CASE 3 OF 1..5: o_pos := {v} + 1; ELSE o_pos := 0; END_CASE;",
+               "CASE -1 OF -1: o_neg := 1; 0..5: o_neg := 2; ELSE o_neg := 3; END_CASE;"]
+    rng = random.Random(14)
+    events = random_trace(rng, p.inputs, 20, 0.5, {"v": lambda rng: rng.randint(-100, 100)})
+    assert_equal(compare(openplc, p.text(), events, 20, "constcase.st"))
