@@ -404,10 +404,7 @@ class _Gen:
         self.span = s.span
         if isinstance(s, A.Assign):
             t = s.target.rtype
-            if isinstance(t, (ArrayT, StructT)):
-                self.copy_stmt(t, self.ex(s.target), self.ex(s.value), ind)
-                return
-            self.emit(ind, f"{self.ex(s.target)} = {self.store(s.value, t)}")
+            self.assign(t, self.ex(s.target), self.store(s.value, t), ind)
         elif isinstance(s, A.CallStmt):
             self.call_stmt(s.call, ind)
         elif isinstance(s, A.If):
@@ -471,9 +468,12 @@ class _Gen:
         elif isinstance(s, A.Return):
             self.emit(ind, f"return v_{self.info.key}" if self.is_function else "return")
 
-    def copy_stmt(self, t, dst: str, src: str, ind: int) -> None:
-        """dst := src for an ARRAY or STRUCT, in place (a VAR_IN_OUT may refer to dst)."""
-        if isinstance(t, ArrayT) and len(t.dims) == 1 and isinstance(t.elem, (Elem, EnumT)):
+    def assign(self, t, dst: str, src: str, ind: int) -> None:
+        """dst := src as C assigns a value of type t: an ARRAY or STRUCT is copied, in place (a
+        VAR_IN_OUT may refer to dst)."""
+        if not isinstance(t, (ArrayT, StructT)):
+            self.emit(ind, f"{dst} = {src}")
+        elif isinstance(t, ArrayT) and len(t.dims) == 1 and isinstance(t.elem, (Elem, EnumT)):
             self.emit(ind, f"{dst}[:] = {src}")
         elif isinstance(t, StructT) and all(isinstance(f.type, (Elem, EnumT)) for f in t.fields.values()):
             d, sv = self.new_tmp(), self.new_tmp()
@@ -604,29 +604,19 @@ class _Gen:
             elif p.section == "VAR_IN_OUT":
                 # MatIEC's C copies an in-out in before the call and back after it, in its place
                 # among the outputs (declaration order): by value, an ARRAY or STRUCT too
-                if isinstance(p.type, (ArrayT, StructT)):
-                    self.copy_stmt(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
-                else:
-                    self.emit(ind, f"{inst}.{p.key} = {self.ex(a.value)}")
+                self.assign(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
                 post.append((self.ex(a.value), p.key))
             elif inline and not reads_self and isinstance(p.type, (Elem, EnumT)):
                 given[p.key] = self.store(a.value, p.type)
-            elif isinstance(p.type, (ArrayT, StructT)):
-                # C copies an ARRAY or STRUCT input in: the instance must not share the caller's
-                self.copy_stmt(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
-            else:
-                self.emit(ind, f"{inst}.{p.key} = {self.store(a.value, p.type)}")
+            else:       # an ARRAY or STRUCT input is copied in: the instance must not share the caller's
+                self.assign(p.type, f"{inst}.{p.key}", self.store(a.value, p.type), ind)
         local: dict[str, str] = {}
         if inline:
             local = self.inline_call(pou, inst, ind, given)
         else:
             self.emit(ind, f"B_{pou.key}({inst})")
         for target, key in post:
-            t = pou.vars[key].type
-            if isinstance(t, (ArrayT, StructT)):        # copied out, as C copies it
-                self.copy_stmt(t, target, local.get(key) or f"{inst}.{key}", ind)
-            else:
-                self.emit(ind, f"{target} = {local.get(key) or f'{inst}.{key}'}")
+            self.assign(pou.vars[key].type, target, local.get(key) or f"{inst}.{key}", ind)
 
     # ------------------------------------------------------------ expressions
     def wrap(self, code: str, t) -> str:
