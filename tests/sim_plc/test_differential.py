@@ -29,10 +29,12 @@ def assert_equal(report):
     assert report.compared > 0
 
 
-def run(openplc, prog: Prog, nscans: int, seed: int, domains=None, p_change=0.3):
+def run(openplc, prog: Prog, nscans: int, seed: int, domains=None, p_change=0.3, head: str = ""):
+    """prog over a random trace of nscans from seed, through both engines; head: the blocks and
+    types it uses, written before it."""
     rng = random.Random(seed)
     events = random_trace(rng, prog.inputs, nscans, p_change, domains)
-    return compare(openplc, prog.text(), events, nscans, f"{prog.name}.st")
+    return compare(openplc, head + prog.text(), events, nscans, f"{prog.name}.st")
 
 
 def _real_in(lo, hi):
@@ -328,9 +330,7 @@ def test_loops_written_out_constant_inputs_and_returns_in_inlined_blocks(openplc
             p.out(f"o_{inst}_{o}", t, f"{inst}.{o}")
     domains = {"nv": lambda rng: rng.randint(-3, 8), "g": _real_in(-10.0, 10.0),
                "v": lambda rng: rng.choice([rng.randint(-300, 300), rng.randint(-32768, 32767)])}
-    rng = random.Random(7)
-    events = random_trace(rng, p.inputs, 400, 0.3, domains)
-    assert_equal(compare(openplc, UNROLL_FB + p.text(), events, 400, "unroll.st"))
+    assert_equal(run(openplc, p, 400, seed=7, domains=domains, head=UNROLL_FB))
 
 
 FOLD_FB = """
@@ -379,9 +379,7 @@ def test_constant_parts_folded_as_the_scan_would_compute_them(openplc):
             p.out(f"o_{inst}_{o}", t, f"{inst}.{o}")
     domains = {"x": _real_in(-10.0, 10.0), "lo": _real_in(-3.0, 3.0), "n": lambda rng: rng.randint(-32768, 32767),
                "d": lambda rng: rng.randint(-2**31, 2**31 - 1)}
-    rng = random.Random(8)
-    events = random_trace(rng, p.inputs, 300, 0.3, domains)
-    assert_equal(compare(openplc, FOLD_FB + p.text(), events, 300, "fold.st"))
+    assert_equal(run(openplc, p, 300, seed=8, domains=domains, head=FOLD_FB))
 
 
 INPUT_COPY = """
@@ -424,9 +422,7 @@ def test_array_and_struct_inputs_are_copied_in(openplc):
                           ("o_recx", "REAL", "rec.x"), ("o_recn", "INT", "rec.n"), ("o_rn", "INT", "m.r.n")]:
         p.out(name, t, expr)
     domains = {"v": lambda rng: rng.randint(-300, 300), "x": _real_in(-100.0, 100.0)}
-    rng = random.Random(11)
-    events = random_trace(rng, p.inputs, 60, 0.3, domains)
-    assert_equal(compare(openplc, INPUT_COPY + p.text(), events, 60, "incopy.st"))
+    assert_equal(run(openplc, p, 60, seed=11, domains=domains, head=INPUT_COPY))
 
 
 OUTPUT_COPY = """
@@ -459,9 +455,9 @@ def test_array_and_struct_outputs_are_copied_out(openplc):
                           ("o_m3", "INT", "m.o[3]"), ("o_recn", "INT", "rec.n"), ("o_pn", "INT", "m.p.n"),
                           ("o_px", "REAL", "m.p.x")]:
         p.out(name, t, expr)
-    rng = random.Random(12)
-    events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-50, 50)})
-    assert_equal(compare(openplc, INPUT_COPY + OUTPUT_COPY + p.text(), events, 60, "outcopy.st"))
+    assert_equal(run(openplc, p, 60, seed=12,
+                     domains={"v": lambda rng: rng.randint(-50, 50)},
+                     head=INPUT_COPY + OUTPUT_COPY))
 
 
 
@@ -496,9 +492,7 @@ def test_return_inside_a_for_loop_of_constant_bounds_leaves_its_variable(openplc
     p.locals.append("r : FB_RetFor;")
     p.body.append(f"r(go := {go});")
     p.out("o_k", "INT", "r.kout")
-    rng = random.Random(13)
-    events = random_trace(rng, p.inputs, 60, 0.3)
-    assert_equal(compare(openplc, RETURN_IN_FOR + p.text(), events, 60, "retfor.st"))
+    assert_equal(run(openplc, p, 60, seed=13, head=RETURN_IN_FOR))
 
 
 ARG_ORDER = """
@@ -530,9 +524,7 @@ def test_call_arguments_are_taken_in_the_blocks_order_of_declaration(openplc):
     p.body += [f"f(a := {x}, b := f.a);", f"g(b := g.a, a := {x} + 1, z => v, y => v);", "g(y => w, z => w);"]
     for name, expr in [("o_fs", "f.s"), ("o_gs", "g.s"), ("o_v", "v"), ("o_w", "w")]:
         p.out(name, "INT", expr)
-    rng = random.Random(14)
-    events = random_trace(rng, p.inputs, 60, 0.3, {"x": lambda rng: rng.randint(-300, 300)})
-    assert_equal(compare(openplc, ARG_ORDER + p.text(), events, 60, "argorder.st"))
+    assert_equal(run(openplc, p, 60, seed=14, domains={"x": lambda rng: rng.randint(-300, 300)}, head=ARG_ORDER))
 
 
 def test_abs_of_minus_zero_and_nan_keeps_the_sign(openplc):
@@ -546,9 +538,7 @@ def test_abs_of_minus_zero_and_nan_keeps_the_sign(openplc):
     nan = float("nan")
     domains = {"r": lambda rng: rng.choice([-0.0, 0.0, -1.5, 2.0, -nan, nan]),
                "x": lambda rng: rng.choice([-0.0, 0.0, -1.5, 2.0, -nan, nan])}
-    rng = random.Random(15)
-    events = random_trace(rng, p.inputs, 60, 0.5, domains)
-    assert_equal(compare(openplc, p.text(), events, 60, "abs_zero.st"))
+    assert_equal(run(openplc, p, 60, seed=15, domains=domains, p_change=0.5))
 
 
 IN_OUT_ORDER = """
@@ -596,10 +586,8 @@ def test_in_outs_are_copied_in_and_back_in_the_order_of_declaration(openplc):
                "fb(io := b, o => b, ioa := xb, arr => xb);"]
     for name, expr in [("o_a", "a"), ("o_b", "b"), ("o_xa", "xa[1]"), ("o_xb", "xb[1]"), ("o_fa", "fa.arr[1]")]:
         p.out(name, "INT", expr)
-    rng = random.Random(16)
-    events = random_trace(rng, p.inputs, 60, 0.3, {"v": lambda rng: rng.randint(-5, 5)})
-    types = "TYPE\n  T_Three : ARRAY [1..3] OF INT;\nEND_TYPE\n"
-    assert_equal(compare(openplc, types + IN_OUT_ORDER + p.text(), events, 60, "inout_order.st"))
+    assert_equal(run(openplc, p, 60, seed=16, domains={"v": lambda rng: rng.randint(-5, 5)},
+                     head="TYPE\n  T_Three : ARRAY [1..3] OF INT;\nEND_TYPE\n" + IN_OUT_ORDER))
 
 
 def test_a_for_loops_end_that_reads_its_own_variable_is_evaluated_before_each_run(openplc):
@@ -614,9 +602,7 @@ def test_a_for_loops_end_that_reads_its_own_variable_is_evaluated_before_each_ru
     p.out("o_k", "INT", "k")
     p.out("o_j", "INT", "j")
     p.out("o_runs", "INT", "runs")
-    rng = random.Random(17)
-    events = random_trace(rng, p.inputs, 60, 0.5, {"n": lambda rng: rng.randint(-3, 8)})
-    assert_equal(compare(openplc, p.text(), events, 60, "for_end_self.st"))
+    assert_equal(run(openplc, p, 60, seed=17, domains={"n": lambda rng: rng.randint(-3, 8)}, p_change=0.5))
 
 
 def test_mod_of_a_value_outside_its_type_is_wrapped_where_c_casts_it(openplc):
@@ -628,9 +614,7 @@ def test_mod_of_a_value_outside_its_type_is_wrapped_where_c_casts_it(openplc):
     p.out("o_min", "UINT", f"MIN((100 - {u}) MOD 19, 2292)")
     p.out("o_max", "INT", f"MAX(({i} + 32000) MOD 30000, -5)")
     p.out("o_sel", "UINT", f"SEL({u} > 5, UINT#3, ({u} - 200) MOD 7)")
-    rng = random.Random(18)
-    events = random_trace(rng, p.inputs, 80, 0.5)
-    assert_equal(compare(openplc, p.text(), events, 80, "mod_wrap.st"))
+    assert_equal(run(openplc, p, 80, seed=18, p_change=0.5))
 
 
 def test_a_case_selector_is_wrapped_to_its_type(openplc):
@@ -646,9 +630,7 @@ def test_a_case_selector_is_wrapped_to_its_type(openplc):
     p.out("o_b", "INT", "b")
     domains = {"u": lambda rng: rng.choice([65531, 65535, 65532, 0, 1, 7]),
                "i": lambda rng: rng.choice([32767, -32767, -1, 2, 32766, -32766])}
-    rng = random.Random(19)
-    events = random_trace(rng, p.inputs, 60, 0.5, domains)
-    assert_equal(compare(openplc, p.text(), events, 60, "case_wrap.st"))
+    assert_equal(run(openplc, p, 60, seed=19, domains=domains, p_change=0.5))
 
 
 def test_abs_of_the_most_negative_value_is_that_value_again(openplc):
@@ -665,9 +647,7 @@ def test_abs_of_the_most_negative_value_is_that_value_again(openplc):
     domains = {"i": lambda rng: rng.choice([-32768, -32767, 5, -9, 32767]),
                "s_w": lambda rng: rng.choice([-128, -127, 3, -4]),
                "d": lambda rng: rng.randint(-200000, 200000)}
-    rng = random.Random(20)
-    events = random_trace(rng, p.inputs, 60, 0.5, domains)
-    assert_equal(compare(openplc, p.text(), events, 60, "abs_min.st"))
+    assert_equal(run(openplc, p, 60, seed=20, domains=domains, p_change=0.5))
 
 
 def test_a_constant_case_selector_is_a_ulint_as_matiec_stores_it(openplc):
@@ -684,6 +664,4 @@ def test_a_constant_case_selector_is_a_ulint_as_matiec_stores_it(openplc):
                f"CASE (10 MOD 10) OF -1: o_mod := 1; 0: o_mod := {v}; ELSE o_mod := 3; END_CASE;",
                f"CASE 3 OF 1..5: o_pos := {v} + 1; ELSE o_pos := 0; END_CASE;",
                "CASE -1 OF -1: o_neg := 1; 0..5: o_neg := 2; ELSE o_neg := 3; END_CASE;"]
-    rng = random.Random(14)
-    events = random_trace(rng, p.inputs, 20, 0.5, {"v": lambda rng: rng.randint(-100, 100)})
-    assert_equal(compare(openplc, p.text(), events, 20, "constcase.st"))
+    assert_equal(run(openplc, p, 20, seed=14, domains={"v": lambda rng: rng.randint(-100, 100)}, p_change=0.5))
