@@ -635,7 +635,9 @@ class Gen:
         sc.loop_free.insert(0, k)
         return [head] + indent(body) + ["END_FOR;"]
 
-    def while_stmt(self, sc: Scope, depth: int) -> list[str]:
+    def counted_loop(self, sc: Scope, depth: int) -> tuple[str, int, str, list[str]]:
+        """A WHILE / REPEAT loop's counter, its bound, a condition and the body (the counter's
+        increment last): the counter bounds the loop whatever the condition does."""
         c = sc.counters_free.pop(0)
         n = self.rng.randint(1, 5)
         cond = self.bool_expr(sc, 1).text
@@ -643,18 +645,15 @@ class Gen:
         body = self.stmts(sc, self.rng.randint(1, 3), depth - 1)
         sc.loops -= 1
         sc.counters_free.insert(0, c)
-        return [f"{c} := 0;", f"WHILE ({c} < {n}) AND {cond} DO"] + indent(body + [f"{c} := {c} + 1;"]) + ["END_WHILE;"]
+        return c, n, cond, indent(body + [f"{c} := {c} + 1;"])
+
+    def while_stmt(self, sc: Scope, depth: int) -> list[str]:
+        c, n, cond, body = self.counted_loop(sc, depth)
+        return [f"{c} := 0;", f"WHILE ({c} < {n}) AND {cond} DO"] + body + ["END_WHILE;"]
 
     def repeat_stmt(self, sc: Scope, depth: int) -> list[str]:
-        c = sc.counters_free.pop(0)
-        n = self.rng.randint(1, 5)
-        cond = self.bool_expr(sc, 1).text
-        sc.loops += 1
-        body = self.stmts(sc, self.rng.randint(1, 3), depth - 1)
-        sc.loops -= 1
-        sc.counters_free.insert(0, c)
-        return [f"{c} := 0;", "REPEAT"] + indent(body + [f"{c} := {c} + 1;"]) + [f"UNTIL ({c} >= {n}) OR {cond}",
-                                                                                  "END_REPEAT;"]
+        c, n, cond, body = self.counted_loop(sc, depth)
+        return [f"{c} := 0;", "REPEAT"] + body + [f"UNTIL ({c} >= {n}) OR {cond}", "END_REPEAT;"]
 
     def exit_stmt(self, sc: Scope, depth: int) -> list[str]:
         return [f"IF {self.bool_expr(sc, 1).text} THEN", "  EXIT;", "END_IF;"]
