@@ -173,7 +173,6 @@ class Declarations(CheckerState):
                              f"elementary does not compile (declare it in VAR)")
         if block.kind == "VAR_TEMP" and d.init is not None:
             self.err(d.init.span, f"VAR_TEMP {d.name} cannot have an initial value: MatIEC refuses it")
-            return
         v = VarInfo(d.name, key, t, block.kind, block.constant, block.retain, addr, d, d.init, d.comment)
         scope[key] = v
         if d.init is not None:
