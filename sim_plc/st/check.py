@@ -75,6 +75,4 @@ def analyse(files: list[A.SourceFile], library: list[A.SourceFile], unread: froz
     """unread: files with syntax errors, whose statement lists may be empty for a statement the
     parser could not read (no second error is made of that)."""
     with recursion_headroom():
-        checker = _Checker(files, library)
-        checker.unread = unread
-        return checker.run()
+        return _Checker(files, library, unread).run()

@@ -14,7 +14,7 @@ class CheckerState:
     in_function: bool         # the body being checked is a FUNCTION's (its inputs are read-only)
     loop_depth: int           # loops around the statement being checked (EXIT needs one)
 
-    def __init__(self, files: list[A.SourceFile], library: list[A.SourceFile]):
+    def __init__(self, files: list[A.SourceFile], library: list[A.SourceFile], unread: frozenset[str] = frozenset()):
         self.files = files
         self.library = library
         self.diags: list[Diagnostic] = []
@@ -25,7 +25,7 @@ class CheckerState:
         self.globals: Scope = {}
         self._resolving: set[str] = set()
         self._builtin_scope = False
-        self.unread: frozenset[str] = frozenset()     # files with syntax errors
+        self.unread = unread                          # files with syntax errors
 
     def err(self, span: A.Span, msg: str, severity: str = "error") -> None:
         self.diags.append(Diagnostic.at(span, msg, severity))
