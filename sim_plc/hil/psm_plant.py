@@ -6,7 +6,9 @@ and 2 x 25 input registers (%IW, FC 4), and after the scan writes 400 coils
 (%QX, FC 15) and 2 x 25 holding registers (%QW, FC 16); at stop it writes 127
 to register 50 (FC 6). Its own script (core/psm/main.py) normally serves that
 port; here the plant model does, in real time: each coil write is one scan's
-valve commands, and the plant is advanced by the wall time since the last one.
+valve commands, and at every request the plant is first advanced to the wall
+time under the commands it has, so a scan reads the plant as it is when the
+scan starts, as it would read a real sensor (not as it was at the last write).
 
 A control socket (one JSON line per request) starts passes and stops the
 server: {"cmd": "pass", "speed_mps", "seed", "settle_s", "gaps_m", "out"}
@@ -75,8 +77,9 @@ class Image:
         return bool(self.coils[a.index] >> a.bit & 1)
 
 
-def modbus_answer(frame: bytes, image: Image, on_coils=None) -> tuple[bytes, bool]:
-    """The answer to one Modbus TCP request (MBAP + PDU) and whether it asked the plant to stop."""
+def modbus_answer(frame: bytes, image: Image, on_coils=None, on_read=None) -> tuple[bytes, bool]:
+    """The answer to one Modbus TCP request (MBAP + PDU) and whether it asked the plant to stop.
+    on_read is called before inputs are read, on_coils after the coils are written."""
     tid, _pid, _length, unit = struct.unpack(">HHHB", frame[:7])
     fc, body = frame[7], frame[8:]
 
@@ -87,6 +90,8 @@ def modbus_answer(frame: bytes, image: Image, on_coils=None) -> tuple[bytes, boo
         return reply(bytes((fc | 0x80, code)))
     if fc in (2, 4):
         start, count = struct.unpack(">HH", body[:4])
+        if on_read is not None:
+            on_read()
         if fc == 2:
             if start + count > N_BITS or start % 8 or count % 8:
                 return error(ILLEGAL_ADDRESS), False
@@ -136,6 +141,8 @@ class HilPlant:
         self.lock = threading.Lock()
         self.plant = SprayerPlant(self.params, Course((), 1.0), random.Random(0), self.params.plant_step_s)
         self._last = None                              # monotonic time of the last coil write
+        self._t0 = None                                # monotonic time of the first request: plant time 0
+        self._steps = 0                                # plant steps taken since then
         self.cmds = [False] * len(self.outputs)
         self.main = False
         self.recording: dict | None = None
@@ -149,14 +156,29 @@ class HilPlant:
         for name, where in self.inputs.items():
             self.image.set_input(where, getattr(inp, name))
 
+    def _sync(self, now: float) -> None:
+        """Advance the plant to `now` under the commands it has. Plant time is kept to the
+        wall clock from the first request, so rounding to whole steps does not add up."""
+        if self._t0 is None:
+            self._t0 = now
+            return
+        target = int((now - self._t0) / self.plant.step_s)
+        if target > self._steps:
+            self._advance(target - self._steps)
+            self._steps = target
+
+    def on_read(self) -> None:
+        """A scan reads its inputs: they are the plant's as of now."""
+        with self.lock:
+            self._sync(time.monotonic())
+
     def on_coils(self) -> None:
         """One scan's outputs arrived: advance the plant to now under the previous ones, then take these."""
         now = time.monotonic()
         with self.lock:
+            self._sync(now)
             if self._last is not None:
                 self.cycle_times.append(now - self._last)
-                steps = max(1, round((now - self._last) / self.plant.step_s))
-                self._advance(steps)
             self._last = now
             self.cmds = [self.image.coil(w) for w in self.outputs]
             self.main = self.image.coil(self.main_valve)
@@ -231,7 +253,7 @@ def _serve_psm(sock: socket.socket, plant: HilPlant, stop: threading.Event) -> N
                         break
                     frame, buf = buf[:6 + length], buf[6 + length:]
                     try:
-                        answer, kill = modbus_answer(frame, plant.image, plant.on_coils)
+                        answer, kill = modbus_answer(frame, plant.image, plant.on_coils, plant.on_read)
                     except Exception as exc:       # the plant's fault: said on the control socket, psm goes on
                         plant.error = f"{type(exc).__name__}: {exc}"
                         print(f"psm plant: {plant.error}", file=sys.stderr, flush=True)

@@ -32,6 +32,9 @@ def test_a_pass_on_the_real_runtime_agrees_with_the_soft_plc(plc, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr + plc.log_tail(40)
     (row,) = json.loads((out / "hil_lags.json").read_text())
     assert row["missed"] == 0 and row["agrees"]
+    # not a scan behind: a plant that served the inputs of the previous scan's write lagged by ~a scan's travel
+    for edge in ("start", "stop"):
+        assert abs(row[f"plc_{edge}_m"] - row[f"soft_{edge}_m"]) < 0.5 * row["tolerance_m"], row
     assert row["scans"] > 300                   # a ~7 m course at 5 km/h in 10 ms scans, each one psm exchange
     assert 9.0 < row["scan_p50_ms"] < 11.0      # the runtime keeps its 10 ms task
     assert 0.2 < row["plc_start_m"] < 0.8 and 0.4 < row["plc_stop_m"] < 1.2   # the lab's lags, not zero

@@ -110,6 +110,24 @@ def test_valves_opened_by_coil_writes_raise_flow_and_pressure(plant_server):
     assert spraying[pressure] > 0
 
 
+def test_a_scan_reads_the_plant_as_it_is_when_it_reads_not_as_at_the_last_write(plant_server):
+    """A real sensor is read at the scan's start: the inputs served are the plant's at the read,
+    so the valves opened by one coil write show in the flow 0.4 s later with no write between."""
+    config, _ = plant_server
+    e = load().entries
+    flow = int(e["ai_flow"].address[3:])
+    coils = bytearray(50)
+    for name in ["do_main_valve"] + [f"do_sec_{side}_{k}" for side in ("left", "right") for k in range(1, 6)]:
+        a = psm_plant.address(e[name].address)
+        coils[a.index] |= 1 << a.bit
+    with socket.create_connection(("127.0.0.1", config["psm_port"]), timeout=5) as s:
+        before = struct.unpack(">25H", exchange(s, READ_ANA_INP)[9:59])[flow]
+        exchange(s, write_dig_out(bytes(coils)))
+        time.sleep(0.4)
+        after = struct.unpack(">25H", exchange(s, READ_ANA_INP)[9:59])[flow]
+    assert after > before + 1000, (before, after)
+
+
 def test_a_pass_without_a_scanning_plc_is_refused_in_words(plant_server, tmp_path):
     config, _ = plant_server
     answer = hil.request(config["control_port"], {"cmd": "pass", "speed_mps": 1.4, "out": str(tmp_path / "p.npz"),
