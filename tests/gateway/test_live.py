@@ -153,22 +153,26 @@ def test_a_lidar_powered_after_the_gateway_is_picked_up(tmp_path, monkeypatch):
 
 
 def test_the_live_speed_is_the_odometry_filters():
+    from gateway.geo.track import LiveTrack
+    from gateway.gnss.fix import fixes_from_lines
     from sim_plc.gnss.track import with_receiver
     from sim_plc.orchard.receiver import DGPS
     t = np.arange(0, 30, 0.1)
     truth = TrackSamples(t, 39.55 + t * SPEED / 111_000.0, np.full_like(t, -8.96), np.full_like(t, SPEED))
     epochs, _ = track_to_epochs(with_receiver(truth, DGPS, seed=3))     # 0.3 m of noise, noisy Doppler
-    server = TcpNmeaServer(epochs)
+    fixes, _ = fixes_from_lines([line for ep in epochs for line in ep.lines])
+    offline = LiveTrack()
+    for f in fixes:
+        offline.push(f)
+    server = TcpNmeaServer(epochs)      # the whole track at once: the last fix is then fresh and known
     gnss = NmeaSerialSource(server.url)
     server.start()
     live = LiveSensors(None, UstLidar("127.0.0.1", 9), gnss).start()   # no LiDAR yet: GNSS alone
     try:
-        assert wait_for(lambda: live.counts.gnss_fixes > 20, timeout=10.0), live.counts
-        speeds = []
-        for _ in range(10):
-            speeds.append(live.speed_mps())
-            wait_for(lambda: False, timeout=0.1)
-        assert all(abs(v - SPEED) < 0.1 for v in speeds), speeds
+        assert wait_for(lambda: live.counts.gnss_fixes == len(fixes), timeout=10.0), live.counts
+        v = live.speed_mps()
+        assert v == offline.speed_mps               # the filter's, on the same fixes
+        assert abs(v - SPEED) < 0.1 and v != fixes[-1].speed_mps   # near the truth, not the raw Doppler
         assert live.track.distance_m > 0.0 and live.track.out_of_order == 0
     finally:
         live.stop()

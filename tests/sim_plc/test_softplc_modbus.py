@@ -79,8 +79,9 @@ def test_round_trip_with_plc_run_subprocess(plc_run):
     c = ModbusTcpClient("127.0.0.1", port=plc_run)
     assert c.connect()
     try:
-        assert not c.write_register(1024 + 3, 21).isError()
+        # the rate first: a scan that has seen the setpoint (doubled = 42) has seen the rate too
         assert not c.write_registers(2048 + 2, f32_regs(1.25)).isError()
+        assert not c.write_register(1024 + 3, 21).isError()
         assert wait_for(lambda: c.read_holding_registers(0, count=1).registers == [42])
         assert c.read_coils(0, count=3).bits[:3] == [False, False, True]
         assert c.read_holding_registers(1024 + 3, count=1).registers == [21]     # reads back what it wrote
