@@ -33,7 +33,7 @@ def field(tmp_path):
     plc.canopy = (False, False)                       # the optical sensors see nothing
     lidar_server = ScipServer(scans, port=0)
     lidar_server.start()
-    gnss_server = TcpNmeaServer(epochs)
+    gnss_server = TcpNmeaServer(epochs, speedup=1.0)   # 10 Hz as a receiver sends: the fix stays fresh
     service = GatewayService(lambda: ModbusLink(port=plc.port), tmp_path / "logbook.sqlite").start()
     gnss = NmeaSerialSource(gnss_server.url)
     gnss_server.start()
