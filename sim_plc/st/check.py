@@ -4,7 +4,8 @@
 `Expr.rtype`, `Expr.sym`) and returns a `Model` together with all
 diagnostics; it never stops at the first problem. The work is split by job:
 check_decls (types and declarations), check_config (the CONFIGURATION),
-check_body (statements and expressions), check_calls (calls).
+check_body (statements and expressions), check_calls (calls), check_fold (the
+constant expressions MatIEC folds and then refuses).
 """
 from __future__ import annotations
 
@@ -16,11 +17,12 @@ from sim_plc.st.check_body import Bodies
 from sim_plc.st.check_calls import Calls
 from sim_plc.st.check_config import Configuration
 from sim_plc.st.check_decls import Declarations
+from sim_plc.st.check_fold import Folding
 from sim_plc.st.model import Model
 from sim_plc.st.parser import recursion_headroom
 
 
-class _Checker(Declarations, Configuration, Bodies, Calls):
+class _Checker(Declarations, Configuration, Bodies, Calls, Folding):
     # ================================================================ declarations
     def run(self) -> Model:
         for sf in self.library + self.files:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from sim_plc.st.check_state import CheckerState
+from sim_plc.st.check_fold import fold, neg_literal
 from sim_plc.st import ast as A
 from sim_plc.st.stdfuncs import GENERIC, SELECTOR_ARGS
 from sim_plc.st.types import (ANY_INT, ANY_REAL, ELEMENTARY, ArrayT,
@@ -30,6 +31,7 @@ class Bodies(CheckerState):
         if not info.pou.body and info.pou.span.file not in self.unread:
             self.err(info.pou.span, f"{info.kind} {info.name} has no statement: MatIEC refuses an empty body")
         self.block(info.pou.body, scope)
+        self.fold_check(info.pou.body)
 
     def block(self, stmts: list[A.Stmt], scope: Scope) -> None:
         for s in stmts:
@@ -127,10 +129,18 @@ class Bodies(CheckerState):
         if isinstance(src, ArrayT) and isinstance(dst, ArrayT):
             if src.dims == dst.dims and type_name(src.elem) == type_name(dst.elem):
                 return True
-        if src is ANY_INT and isinstance(dst, Elem) and dst.category in ("INT", "BIT", "REAL"):
+        if src is ANY_INT and isinstance(dst, Elem) and dst.category == "REAL":
+            self.err(e.span, f"type mismatch in {what}: an integer literal where {dst.name} is expected: "
+                             f"MatIEC refuses it (write a REAL literal, e.g. 1.0)")
+            return False
+        if src is ANY_INT and isinstance(dst, Elem) and dst.category in ("INT", "BIT"):
             v = _literal_value(e)
-            if v is not None and dst.category != "REAL" and not (dst.lo <= v <= dst.hi):
+            if v is not None and not (dst.lo <= v <= dst.hi):
                 self.err(e.span, f"{what}: literal {v} is out of range for {dst.name} ({dst.lo}..{dst.hi})")
+                return False
+            if not dst.signed and _negated(e):
+                self.err(e.span, f"{what}: a negated value where {dst.name} is expected: MatIEC takes '-' "
+                                 f"for the signed types only (SINT, INT, DINT, LINT, REAL, LREAL, TIME)")
                 return False
             settle(e, dst)
             return True
@@ -150,7 +160,9 @@ class Bodies(CheckerState):
         if lt is rt or (type_name(lt) == type_name(rt) and type(lt) is type(rt)):
             return lt
         if lt in (ANY_INT, ANY_REAL) and rt in (ANY_INT, ANY_REAL):
-            return ANY_REAL if ANY_REAL in (lt, rt) else ANY_INT
+            self.err(e.span, f"operands of {e.op} are an integer and a REAL literal: MatIEC refuses the mix "
+                             f"(write a REAL literal, e.g. 1.0)")
+            return None
         if lt in (ANY_INT, ANY_REAL) and self.require(e.left, lt, rt, f"operand of {e.op}"):
             return rt
         if rt in (ANY_INT, ANY_REAL) and lt not in (ANY_INT, ANY_REAL):
@@ -216,9 +228,15 @@ class Bodies(CheckerState):
                 self.err(e.span, f"array has {len(ot.dims)} dimension(s), indexed with {len(e.indices)}")
                 return None
             for i, (lo, hi) in zip(e.indices, ot.dims):
+                folded = fold(i).s
                 at = self.const_int(i, scope)
-                if at is not None and not lo <= at <= hi:
-                    self.err(i.span, f"index {at} is outside the array bounds {lo}..{hi}")
+                if isinstance(folded, int) and not lo <= folded <= hi:
+                    self.err(i.span, f"index {folded} is outside the array bounds {lo}..{hi}")
+                elif at is not None and not isinstance(folded, int) and not lo <= at <= hi:
+                    # iec2c does not fold a VAR CONSTANT into an index: it accepts this, and the C reads outside
+                    self.err(i.span, f"index {at} is outside the array bounds {lo}..{hi} (iec2c accepts it: it "
+                                     f"does not fold constants into an index, and its C reads outside the array)",
+                             "warning")
             return ot.elem
         if isinstance(e, A.Call):
             return self.call(e, scope, statement=False)
@@ -231,8 +249,12 @@ class Bodies(CheckerState):
                     return ot
                 self.err(e.span, f"NOT needs BOOL or a bit string, not {type_name(ot)}")
                 return None
-            if isinstance(ot, Elem) and ot.category in ("INT", "REAL", "TIME"):
-                return ot       # unsigned negation wraps like C's
+            if isinstance(ot, Elem) and ot.category in ("INT", "REAL", "TIME") and (ot.signed or ot.category != "INT"):
+                return ot
+            if isinstance(ot, Elem) and ot.category in ("INT", "BIT"):
+                self.err(e.span, f"unary - of {type_name(ot)}: MatIEC takes '-' for the signed types only "
+                                 f"(SINT, INT, DINT, LINT, REAL, LREAL, TIME)")
+                return None
             self.err(e.span, f"unary {e.op} needs a number, not {type_name(ot)}")
             return None
         if isinstance(e, A.Binary):
@@ -245,7 +267,7 @@ class Bodies(CheckerState):
             p = e.type_prefix
             if p in ELEMENTARY:
                 t = ELEMENTARY[p]
-                ok = ((e.kind == "int" and t.category in ("INT", "BIT", "REAL")) or
+                ok = ((e.kind == "int" and t.category in ("INT", "BIT")) or
                       (e.kind == "real" and t.category == "REAL") or
                       (e.kind == "bool" and t is BOOL) or (e.kind == "int" and t is BOOL and e.value in (0, 1)))
                 if not ok:
@@ -373,12 +395,22 @@ class Bodies(CheckerState):
 
 
 def _literal_value(e: A.Expr) -> int | None:
+    """The value of an integer literal: `5`, `-5`, `- 5` (not `-(5)` or `--5`, whose '-' is an operation)."""
     if isinstance(e, A.Literal) and e.kind == "int" and isinstance(e.value, int):
         return e.value
-    if isinstance(e, A.Unary) and e.op == "-":
+    if neg_literal(e):
+        assert isinstance(e, A.Unary)
         v = _literal_value(e.operand)
         return -v if v is not None else None
     return None
+
+
+def _negated(e: A.Expr) -> bool:
+    """An integer literal with a sign, or '-' of a literal expression: iec2c types it as signed only."""
+    if isinstance(e, A.Literal):
+        return e.kind == "int" and e.text.lstrip().startswith("-")
+    return isinstance(e, A.Unary) and e.op == "-"
+
 
 
 def settle(e: A.Expr, t: StType) -> None:

@@ -153,7 +153,11 @@ class Calls(CheckerState):
                 return types[0]
         elif key in REAL_FUNCTIONS:
             t = types[0]
-            if t is ANY_INT or t is ANY_REAL:
+            if t is ANY_INT:
+                self.err(vals[0].span, f"{key} of an integer literal: MatIEC refuses it (write a REAL literal, "
+                                       f"e.g. 4.0)")
+                return None
+            if t is ANY_REAL:
                 return ANY_REAL          # a literal argument: the context gives the type (settle)
             if cat(t) == "REAL":
                 return t

@@ -559,7 +559,13 @@ class _Lowerer:
             return A.Exit(sp)
         if t == "return_statement":
             return A.Return(sp)
-        if t in ("empty_statement", "comment", "pragma"):
+        if t == "empty_statement":
+            if _ends_a_statement(n):
+                return None
+            self.error(n, "syntax error: a stray ';' (an empty statement): iec2c refuses it "
+                          "(\"unexpected ';' after statement\")")
+            return None
+        if t in ("comment", "pragma"):
             return None
         if t == "ERROR":
             raise _Skip
@@ -692,6 +698,16 @@ def parse_source(text: str, filename: str = "<string>") -> tuple[A.SourceFile, l
     with recursion_headroom():
         sf = lowerer.lower_file(tree.root_node)
     return sf, lowerer.diags
+
+
+def _ends_a_statement(n: ts.Node) -> bool:
+    """Whether an empty statement (a lone ';') is the ';' that ends the statement before it:
+    the grammar reads `END_IF;` as an IF statement and an empty one; iec2c refuses any other."""
+    prev = n.prev_sibling
+    while prev is not None and prev.type in ("comment", "pragma"):
+        prev = prev.prev_sibling
+    return (prev is not None and prev.type.endswith("_statement") and prev.type != "empty_statement"
+            and prev.child_count > 0 and prev.children[-1].type != ";")
 
 
 @contextmanager
