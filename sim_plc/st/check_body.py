@@ -25,7 +25,6 @@ class Bodies(CheckerState):
                 elif type_name(g.type) != type_name(v.type):
                     self.err(v.decl.span, f"VAR_EXTERNAL {v.name} : {type_name(v.type)} does not match "
                                           f"VAR_GLOBAL {g.name} : {type_name(g.type)}")
-        self.in_function = info.kind == "FUNCTION"
         self._builtin_scope = info.builtin
         self.loop_depth = 0
         if not info.pou.body and info.pou.span.file not in self.unread:
@@ -83,7 +82,7 @@ class Bodies(CheckerState):
                 if not (isinstance(vt, Elem) and vt.category == "INT"):
                     self.err(s.span, f"FOR variable {s.var} must be an integer, not {type_name(vt)}")
                     vt = None
-                if v.constant or v.section == "VAR_INPUT" and self.in_function:
+                if v.constant:
                     self.err(s.span, f"FOR variable {s.var} cannot be assigned")
             for bound in (s.start, s.end, s.step):
                 if bound is None:
@@ -304,8 +303,6 @@ class Bodies(CheckerState):
                 e.sym = v
             if write and (v.constant or scope[key].constant):
                 self.err(e.span, f"{e.name} is a CONSTANT and cannot be assigned")
-            if write and v.section == "VAR_INPUT" and self.in_function:
-                self.err(e.span, f"input {e.name} of a FUNCTION cannot be assigned")
             return v.type
         if isinstance(expected, EnumT) and key in [x.upper() for x in expected.values]:
             e.sym = expected

@@ -11,7 +11,6 @@ from sim_plc.st.types import EnumT, PouInfo, Scope, StType
 class CheckerState:
     """Base of the checker's parts (check_decls, check_config, check_body, check_calls)."""
 
-    in_function: bool         # the body being checked is a FUNCTION's (its inputs are read-only)
     loop_depth: int           # loops around the statement being checked (EXIT needs one)
 
     def __init__(self, files: list[A.SourceFile], library: list[A.SourceFile], unread: frozenset[str] = frozenset()):

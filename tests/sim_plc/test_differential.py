@@ -665,3 +665,51 @@ def test_a_constant_case_selector_is_a_ulint_as_matiec_stores_it(openplc):
                f"CASE 3 OF 1..5: o_pos := {v} + 1; ELSE o_pos := 0; END_CASE;",
                "CASE -1 OF -1: o_neg := 1; 0..5: o_neg := 2; ELSE o_neg := 3; END_CASE;"]
     assert_equal(run(openplc, p, 20, seed=14, domains={"v": lambda rng: rng.randint(-100, 100)}, p_change=0.5))
+
+
+FUNCTION_INPUTS = """
+TYPE T_Cnt : STRUCT n : INT; x : REAL; END_STRUCT; END_TYPE
+FUNCTION F_Dec : INT
+  VAR_INPUT n : INT; END_VAR
+  n := n - 1;
+  IF n < 0 THEN n := 0; END_IF;
+  F_Dec := n * 2;
+END_FUNCTION
+FUNCTION F_Loop : INT
+  VAR_INPUT n : INT; END_VAR
+  F_Loop := 0;
+  FOR n := n TO 3 DO F_Loop := F_Loop + n; END_FOR;
+END_FUNCTION
+FUNCTION F_Bump : REAL
+  VAR_INPUT c : T_Cnt; END_VAR
+  c.n := c.n + 10;
+  c.x := c.x * 2.0;
+  F_Bump := c.x + INT_TO_REAL(c.n);
+END_FUNCTION
+FUNCTION_BLOCK FB_Dec
+  VAR_INPUT n : INT; END_VAR
+  VAR_OUTPUT y : INT; END_VAR
+  n := n - 1;
+  y := n;
+END_FUNCTION_BLOCK
+"""
+
+
+def test_a_function_assigning_its_input_changes_its_own_copy_only(openplc):
+    """A FUNCTION may assign its VAR_INPUT (iec2c accepts it; the checker refused it): the input is the
+    function's local copy in C, so the caller's variable, STRUCT ones included, stays as it was; a
+    FUNCTION_BLOCK assigning its input changes the instance's input, which the next call overwrites."""
+    p = Prog("fninputs")
+    v, x = p.inp("v", "INT"), p.inp("x", "REAL")
+    p.locals += ["k : INT;", "c : T_Cnt;", "f : FB_Dec;"]
+    p.body += [f"k := {v};", f"c.n := {v}; c.x := {x};"]
+    for name, t, expr in [("o_dec", "INT", "F_Dec(n := k)"), ("o_k", "INT", "k"), ("o_loop", "INT", "F_Loop(k)"),
+                          ("o_k2", "INT", "k"), ("o_bump", "REAL", "F_Bump(c := c)"), ("o_cn", "INT", "c.n"),
+                          ("o_cx", "REAL", "c.x")]:
+        p.out(name, t, expr)
+    p.body += ["f(n := k);"]
+    p.out("o_fy", "INT", "f.y")
+    p.out("o_fn", "INT", "f.n")
+    p.out("o_k3", "INT", "k")
+    domains = {"v": lambda rng: rng.randint(-5, 5), "x": _real_in(-100.0, 100.0)}
+    assert_equal(run(openplc, p, 40, seed=21, domains=domains, p_change=0.5, head=FUNCTION_INPUTS))
