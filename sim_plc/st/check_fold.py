@@ -256,12 +256,17 @@ def _message(e: A.Expr, v: Folded, t: Elem) -> str:
         if 0 in (d.u, d.s) or d.r == 0.0:
             return f"division by a constant zero in {text(e)}: iec2c refuses it for {t.name}"
     val = _value(v)
+    rng = f" ({t.lo}..{t.hi})" if t.category in ("INT", "BIT", "BOOL") and t.bits else ""
+    if isinstance(e, A.Literal) and e.kind == "real":
+        return (f"{what} is out of range for {t.name}: iec2c reads a REAL literal as a 32-bit float (strtof) "
+                f"and refuses it for LREAL when that overflows or underflows")
+    if isinstance(e, A.Literal) and val is not None:
+        return f"{what} is out of range for {t.name}{rng}"
     if not t.signed and t.category in ("INT", "BIT") and v.u == OVF and t is not ANY_INT:
         return (f"{what} folds to a negative (or overflowing) constant, refused for {t.name} ({t.lo}..{t.hi}): "
                 f"{tail}")
     if t is ANY_INT or val is None:
         return f"{what} overflows 64-bit arithmetic: {tail}"
-    rng = f" ({t.lo}..{t.hi})" if t.category in ("INT", "BIT", "BOOL") and t.bits else ""
     return f"{what} = {val} is out of range for {t.name}{rng}: {tail}"
 
 

@@ -277,3 +277,151 @@ def test_their_neighbours_that_openplcs_build_accepts_the_checker_accepts(openpl
                           "t : INT;")
     cbuild.openplc_build(openplc, text, tmp_path)
     check(parse_text(text, "f.st"))
+
+
+# ---------------------------------------------------------------- constant folding
+# iec2c folds every expression of literals in 64 bits (an unsigned, a signed and a real value) and
+# then gives each literal and binary operation only the types its value fits: what then has no
+# type is refused. Variables (VAR CONSTANT ones too) and calls are never folded.
+FOLD_VARS = ("i : INT; u : UINT; s : SINT; d : DINT; l : LINT; w : WORD; bt : BYTE; r : REAL; lr : LREAL; "
+             "b : BOOL; t : TIME; arr : ARRAY [1..3] OF INT;")
+FOLDED_REFUSED = {
+    # name: (body at line 4, checker's line:col, what it says)
+    "typed sum": ("  i := INT#30000 + 30000;\n", "4:8", "constant expression INT#30000 + 30000 = 60000 is out of "
+                  "range for INT (-32768..32767)"),
+    "untyped sum into INT": ("  i := 30000 + 30000;\n", "4:8", "constant expression 30000 + 30000 = 60000 is out "
+                             "of range for INT"),
+    "32767 + 1": ("  i := 32767 + 1;\n", "4:8", "= 32768 is out of range for INT"),
+    "-32768 - 1": ("  i := -32768 - 1;\n", "4:8", "= -32769 is out of range for INT"),
+    "typed UINT difference": ("  u := UINT#7 - 10;\n", "4:8", "constant expression UINT#7 - 10 folds to a negative"),
+    "untyped difference into UINT": ("  u := 7 - 10;\n", "4:8", "constant expression 7 - 10 folds to a negative"),
+    "SINT sum": ("  s := 100 + 100;\n", "4:8", "= 200 is out of range for SINT"),
+    "product": ("  i := 200 * 200;\n", "4:8", "= 40000 is out of range for INT"),
+    "quotient of a product": ("  d := 100000 * 100000 / 100000;\n", "4:8", "constant expression 100000 * 100000 = "
+                              "10000000000 is out of range for DINT"),
+    "inner sum": ("  i := (30000 + 30000) - 30000;\n", "4:9", "constant expression 30000 + 30000 = 60000"),
+    "literal operand": ("  i := 65536 MOD 7;\n", "4:8", "literal 65536 is out of range for INT"),
+    "literal inside": ("  i := 0 - 32768 + 1;\n", "4:12", "literal 32768 is out of range for INT"),
+    "LINT overflow": ("  l := 9223372036854775807 + 1;\n", "4:8", "= 9223372036854775808 is out of range for LINT"),
+    "division by zero": ("  i := i / 0;\n", "4:8", "division by a constant zero in i / 0: iec2c refuses it for INT"),
+    "division by a folded zero": ("  d := d / (1 - 1);\n", "4:8", "division by a constant zero"),
+    "typed zero divisor": ("  i := i / INT#0;\n", "4:8", "division by a constant zero"),
+    "LREAL division by zero": ("  lr := lr / 0.0;\n", "4:9", "division by a constant zero in lr / 0.0: iec2c "
+                               "refuses it for LREAL"),
+    "REAL overflow": ("  r := 1.0E38 * 10.0;\n", "4:8", "is out of range for REAL"),
+    "LREAL literal past float": ("  lr := 1.0E39;\n", "4:9", "literal 1.0E39 is out of range for LREAL: iec2c "
+                                 "reads a REAL literal as a 32-bit float"),
+    "comparison operand": ("  b := 30000 + 30000 > i;\n", "4:8", "constant expression 30000 + 30000 = 60000"),
+    "IF condition": ("  IF 30000 * 2 > i THEN i := 1; END_IF;\n", "4:6", "constant expression 30000 * 2 = 60000"),
+    "function argument": ("  i := ABS(30000 + 30000);\n", "4:12", "= 60000 is out of range for INT"),
+    "MAX argument": ("  i := MAX(30000 + 30000, i);\n", "4:12", "= 60000 is out of range for INT"),
+    "FOR bound": ("  FOR i := 1 TO 30000 + 30000 DO x := 1; END_FOR;\n", "4:17", "= 60000 is out of range for INT"),
+    "unsigned with a negative part": ("  u := u + (-5 + 10);\n", "4:8", "folds to a negative (or overflowing) "
+                                      "constant, refused for UINT"),
+    # integer literals are never REAL in iec2c
+    "integer literal into REAL": ("  r := 1;\n", "4:8", "an integer literal where REAL is expected"),
+    "REAL times an integer literal": ("  r := r * 2;\n", "4:12", "an integer literal where REAL is expected"),
+    "REAL and integer literals": ("  b := 1.5 > 1;\n", "4:8", "operands of > are an integer and a REAL literal"),
+    "SQRT of an integer literal": ("  r := SQRT(4);\n", "4:13", "SQRT of an integer literal"),
+    "MAX of REAL and an integer literal": ("  r := MAX(r, 1);\n", "4:15", "an integer literal where REAL is expected"),
+    "REAL#1": ("  r := REAL#1;\n", "4:8", "REAL#1 is not a valid REAL literal"),
+    # '-' is for the signed types only
+    "negated UINT": ("  u := -u;\n", "4:8", "unary - of UINT"),
+    "negated WORD": ("  w := -w;\n", "4:8", "unary - of WORD"),
+    "-0 into UINT": ("  u := -0;\n", "4:8", "a negated value where UINT is expected"),
+}
+
+
+def _fold_program(body: str, extra: str = "") -> str:
+    return (f"PROGRAM demo\n  VAR x AT %MW0 : INT; END_VAR\n  VAR {FOLD_VARS} {extra}END_VAR\n{body}"
+            "  x := i;\nEND_PROGRAM\n" + CONFIG.format(prog="demo"))
+
+
+@pytest.mark.parametrize("case", sorted(FOLDED_REFUSED))
+def test_constant_expressions_iec2c_folds_and_refuses_the_checker_refuses(openplc, tmp_path, case):
+    body, where, message = FOLDED_REFUSED[case]
+    text = _fold_program(body)
+    with pytest.raises(cbuild.OpenPlcBuildError) as err:
+        cbuild.generate_c(openplc, text, tmp_path)
+    assert err.value.diagnostics[0].stage == "iec2c" and err.value.diagnostics[0].line == 4
+    with pytest.raises(StError) as exc:
+        check(parse_text(text, "f.st"))
+    assert any(str(d).startswith(f"f.st:{where}: ") and message in d.message for d in exc.value.errors), \
+        str(exc.value)
+
+
+FOLDED_ACCEPTED = """  i := 30000 + 2767; i := -32768; i := - 32768; i := -(-32768); i := --32768;
+  d := 30000 + 30000; u := 10 - 7; i := 30000 + (30000 - 30000); i := i + 30000 + 30000;
+  i := 100 * 100; i := 32767 * -1 - 1; i := 0 / 5; d := 65536 / 65536 - 0 + d * 0;
+  i := 5 MOD 0; i := i MOD 0; i := 5 MOD 0 + 32767; d := 100000 * (100000 / 100000);
+  r := r / 0.0; r := 1.0 / 0.0; r := 1.0E39; r := 1.0E308 * 10.0; lr := 1.0E38 * 10.0; lr := 3.0E38;
+  b := 30000 + 30000 > 5; b := 2 > 1; d := ABS(30000 + 30000); u := INT_TO_UINT(7 - 10);
+  u := INT_TO_UINT(INT#7 - 10); t := t / 0; t := t * 2; i := K + K; x := arr[K4];
+  w := w OR 16#FFFF; w := SHL(w, 16); w := SHL(WORD#1, 100); d := d - -5; us := 255 + 0;
+  r := INT_TO_REAL(1); r := SQRT(4.0); lr := EXPT(2.0, 3);
+  CASE 30000 + 30000 OF 1: x := 1; END_CASE;
+"""
+
+
+def test_the_constant_expressions_iec2c_accepts_the_checker_accepts(openplc, tmp_path):
+    """Their neighbours: folded values that fit, folds iec2c does not do (variables, VAR CONSTANTs,
+    calls), MOD 0 (0 in IEC 61131-3), a REAL division by zero and a REAL literal past float's range
+    (for REAL iec2c keeps the type on an overflow: the C computes inf)."""
+    text = _fold_program(FOLDED_ACCEPTED, "us : USINT; END_VAR\n  VAR CONSTANT K : INT := 30000; K4 : INT := 4; ")
+    cbuild.openplc_build(openplc, text, tmp_path)
+    model = check(parse_text(text, "f.st"))
+    warnings = [str(d) for d in model.diagnostics if d.severity == "warning"]
+    assert any("index 4 is outside the array bounds 1..3 (iec2c accepts it" in w for w in warnings), warnings
+
+
+STRAY_SEMICOLONS = ["  i := 1;\n  ;\n", "  IF b THEN i := 1; END_IF;;\n", "  FOR i := 1 TO 2 DO i := 1;; END_FOR;\n",
+                    "  CASE i OF 1: i := 2;; END_CASE;\n"]
+
+
+@pytest.mark.parametrize("body", STRAY_SEMICOLONS)
+def test_a_stray_semicolon_is_refused_where_iec2c_refuses_it(openplc, tmp_path, body):
+    text = _fold_program(body)
+    with pytest.raises(cbuild.OpenPlcBuildError) as err:
+        cbuild.generate_c(openplc, text, tmp_path)
+    iec2c = err.value.diagnostics[0]
+    assert "unexpected ';' after statement" in iec2c.message
+    with pytest.raises(StError) as exc:
+        check(parse_text(text, "f.st"))
+    first = exc.value.errors[0]
+    assert (first.line, first.col) == (iec2c.line, iec2c.col), (str(first), str(iec2c))
+    assert "a stray ';' (an empty statement)" in first.message
+
+
+def test_a_stray_semicolon_after_a_statement_is_refused_at_it():
+    """iec2c puts `x := 1;;` one column past the second ';' (at a body's first statement); the checker, at it."""
+    with pytest.raises(StError) as exc:
+        check(parse_text(_fold_program("  i := 1;;\n"), "f.st"))
+    assert str(exc.value.errors[0]).startswith("f.st:4:10: syntax error: a stray ';'")
+    check(parse_text(_fold_program("  IF b THEN i := 1; END_IF;\n  (* a comment *)\n  i := 2;\n"), "f.st"))
+
+
+FUNCTION_INPUT = """FUNCTION F_Dec : INT
+  VAR_INPUT n : INT; END_VAR
+  n := n - 1;
+  FOR n := n TO 3 DO F_Dec := n; END_FOR;
+END_FUNCTION
+FUNCTION_BLOCK FB_Dec
+  VAR_INPUT n : INT; END_VAR
+  VAR_OUTPUT y : INT; END_VAR
+  n := n - 1;
+  y := n;
+END_FUNCTION_BLOCK
+PROGRAM demo
+  VAR x AT %MW0 : INT; END_VAR
+  VAR k : INT := 5; f : FB_Dec; END_VAR
+  x := F_Dec(n := k);
+  f(n := k);
+  x := x + f.y + k;
+END_PROGRAM
+""" + CONFIG.format(prog="demo")
+
+
+def test_a_function_or_block_assigning_its_own_input_is_accepted_by_both(openplc, tmp_path):
+    """iec2c takes a FUNCTION's VAR_INPUT as its local variable: it may be assigned and be a FOR variable."""
+    cbuild.openplc_build(openplc, FUNCTION_INPUT, tmp_path)
+    check(parse_text(FUNCTION_INPUT, "f.st"))
