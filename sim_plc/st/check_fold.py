@@ -15,8 +15,9 @@ This pass runs after a body is typed, when every literal has the type its contex
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Union
+from typing import Any, Union
 
 from sim_plc.st import ast as A
 from sim_plc.st.check_state import CheckerState
@@ -69,7 +70,13 @@ def _strtof(v: float) -> Field:
     return f
 
 
-def _binop(a: Field, b: Field, f) -> Field:
+def _neg(v: Folded) -> Folded:
+    """MatIEC's handle_neg: -x of an unsigned value is an overflow unless x is 0."""
+    u = (OVF if v.u else 0) if isinstance(v.u, int) else v.u
+    return Folded(u, _s(-v.s) if isinstance(v.s, int) else v.s, _r(-v.r) if isinstance(v.r, float) else v.r)
+
+
+def _binop(a: Field, b: Field, f: Callable[[Any, Any], Field]) -> Field:
     """MatIEC's DO_BINARY_OPER: both values -> f; an overflow on either side -> overflow."""
     if _is(a) and _is(b):
         try:
@@ -109,6 +116,8 @@ def fold(e: A.Expr, memo: dict[int, Folded] | None = None) -> Folded:
 
 def _fold(e: A.Expr, memo: dict[int, Folded]) -> Folded:
     if isinstance(e, A.Literal):
+        if e.type_prefix in ("BYTE", "WORD", "DWORD", "LWORD"):
+            return Folded()         # iec2c's bit_string_literal: not folded (WORD#0 has no value)
         if e.kind == "int" and isinstance(e.value, int) and not isinstance(e.value, bool):
             if e.value < 0 or e.text.lstrip().startswith("-") or "#-" in e.text:
                 return Folded(OVF if e.value else 0, _s(e.value))
@@ -117,17 +126,14 @@ def _fold(e: A.Expr, memo: dict[int, Folded]) -> Folded:
             return Folded(r=_strtof(float(e.value)))
         return Folded()
     if isinstance(e, A.Unary):
-        if neg_literal(e):
-            v = fold(e.operand, memo)
-            return Folded(OVF if v.u != 0 else 0, _s(-v.s) if _is(v.s) else v.s,   # type: ignore[operator]
-                          _r(-v.r) if _is(v.r) else v.r)                         # type: ignore[operator]
         v = fold(e.operand, memo)
         if e.op == "-":
-            u = (OVF if v.u != 0 else 0) if _is(v.u) else v.u
-            return Folded(u, _s(-v.s) if _is(v.s) else v.s,                      # type: ignore[operator]
-                          _r(-v.r) if _is(v.r) else v.r)                         # type: ignore[operator]
+            n = _neg(v)
+            if neg_literal(e) and v.u == 1 << 63:      # -9223372036854775808 is a LINT literal
+                n = Folded(n.u, I64_MIN, n.r)
+            return n
         if e.op == "NOT":
-            return Folded(u=(U64 ^ v.u) if _is(v.u) else v.u)                    # type: ignore[operator]
+            return Folded(u=U64 ^ v.u if isinstance(v.u, int) else v.u)
         return v
     if isinstance(e, A.Binary):
         a, b = fold(e.left, memo), fold(e.right, memo)
@@ -148,9 +154,10 @@ def _fold(e: A.Expr, memo: dict[int, Folded]) -> Folded:
                           0 if b.s == 0 else _binop(a.s, b.s, lambda x, y: _s(_cmod(x, y))))
         if op == "**":
             r: Field = None
-            if _is(a.r) and (_is(b.s) or _is(b.u)):
+            k = b.s if isinstance(b.s, int) else b.u
+            if isinstance(a.r, float) and isinstance(k, int):
                 try:
-                    r = _r(float(a.r) ** (b.s if _is(b.s) else b.u))             # type: ignore[operator]
+                    r = _r(a.r ** k)
                 except (OverflowError, ZeroDivisionError):
                     r = OVF
             return Folded(r=r)

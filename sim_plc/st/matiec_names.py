@@ -32,7 +32,7 @@ LIBRARY_VARIABLE_NAMES = frozenset((
 # tests/sim_plc/test_matiec_build.py has iec2c refuse each as a variable name.
 RESERVED_WORDS = frozenset((
     "ACTION", "ANY", "ANY_BIT", "ANY_DATE", "ANY_DERIVED", "ANY_ELEMENTARY", "ANY_INT", "ANY_MAGNITUDE",
-    "ANY_NUM", "ANY_REAL", "ANY_STRING", "AT", "BOOL", "BYTE", "CONFIGURATION", "CONSTANT", "DATE",
+    "ANY_NUM", "ANY_REAL", "ANY_STRING", "AT", "BOOL", "BY", "BYTE", "CONFIGURATION", "CONSTANT", "DATE",
     "DATE_AND_TIME", "DINT", "DT", "DWORD", "EN", "ENO", "FROM", "INITIAL_STEP", "INT", "LINT", "LREAL",
     "LWORD", "NON_RETAIN", "NULL", "ON", "READ_ONLY", "READ_WRITE", "REAL", "REF", "REF_TO", "RESOURCE",
     "RETAIN", "SINT", "STEP", "STRING", "TASK", "TIME", "TIME_OF_DAY", "TOD", "TRANSITION", "UDINT", "UINT",

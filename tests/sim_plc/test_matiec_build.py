@@ -358,14 +358,14 @@ FOLDED_ACCEPTED = """  i := 30000 + 2767; i := -32768; i := - 32768; i := -(-327
   b := 30000 + 30000 > 5; b := 2 > 1; d := ABS(30000 + 30000); u := INT_TO_UINT(7 - 10);
   u := INT_TO_UINT(INT#7 - 10); t := t / 0; t := t * 2; i := K + K; x := arr[K4];
   w := w OR 16#FFFF; w := SHL(w, 16); w := SHL(WORD#1, 100); d := d - -5; us := 255 + 0;
-  r := INT_TO_REAL(1); r := SQRT(4.0); lr := EXPT(2.0, 3);
+  r := INT_TO_REAL(1); r := SQRT(4.0); lr := EXPT(2.0, 3); w := NOT WORD#0 OR WORD#0;
   CASE 30000 + 30000 OF 1: x := 1; END_CASE;
 """
 
 
 def test_the_constant_expressions_iec2c_accepts_the_checker_accepts(openplc, tmp_path):
     """Their neighbours: folded values that fit, folds iec2c does not do (variables, VAR CONSTANTs,
-    calls), MOD 0 (0 in IEC 61131-3), a REAL division by zero and a REAL literal past float's range
+    calls, typed bit-string literals such as WORD#0), MOD 0 (0 in IEC 61131-3), a REAL division by zero and a REAL literal past float's range
     (for REAL iec2c keeps the type on an overflow: the C computes inf)."""
     text = _fold_program(FOLDED_ACCEPTED, "us : USINT; END_VAR\n  VAR CONSTANT K : INT := 30000; K4 : INT := 4; ")
     cbuild.openplc_build(openplc, text, tmp_path)
