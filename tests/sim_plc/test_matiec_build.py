@@ -365,8 +365,9 @@ FOLDED_ACCEPTED = """  i := 30000 + 2767; i := -32768; i := - 32768; i := -(-327
 
 def test_the_constant_expressions_iec2c_accepts_the_checker_accepts(openplc, tmp_path):
     """Their neighbours: folded values that fit, folds iec2c does not do (variables, VAR CONSTANTs,
-    calls, typed bit-string literals such as WORD#0), MOD 0 (0 in IEC 61131-3), a REAL division by zero and a REAL literal past float's range
-    (for REAL iec2c keeps the type on an overflow: the C computes inf)."""
+    calls, typed bit-string literals such as WORD#0), MOD 0 (0 in IEC 61131-3), a REAL division by
+    zero and a REAL literal past float's range (for REAL iec2c keeps the type on an overflow: the C
+    computes inf)."""
     text = _fold_program(FOLDED_ACCEPTED, "us : USINT; END_VAR\n  VAR CONSTANT K : INT := 30000; K4 : INT := 4; ")
     cbuild.openplc_build(openplc, text, tmp_path)
     model = check(parse_text(text, "f.st"))
