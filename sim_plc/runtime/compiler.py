@@ -1029,6 +1029,8 @@ class _Gen:
                 inner = f"str_to_float({c})"
             else:
                 inner = f"float({c})"
+            if d.bits == 32 and sc in ("INT", "BIT") and s.bits == 64:
+                return f"int_to_f32({c})"        # one rounding, as C's; float() first rounds twice
             if d.bits == 32 and sc in ("INT", "BIT") and s.bits <= 16:
                 self.int_table = True
                 return f"_I2F[{c} + {INT_TABLE_OFFSET}]"
@@ -1148,7 +1150,7 @@ def _compile(model: Model) -> Compiled:
     if g.int_table:
         ns["_I2F"] = helpers.int16_to_real()
     for name in ("fold_add", "fold_mul", "idiv", "imod", "fdiv", "limit", "real_to_int", "real_to_uint", "trunc",
-                 "time_to_int", "oob", "chk", "mux", "rol", "ror", "str_to_int", "str_to_float",
+                 "time_to_int", "oob", "chk", "mux", "rol", "ror", "int_to_f32", "str_to_int", "str_to_float",
                  "loop_limit"):
         ns[name] = getattr(helpers, name)
     ns["time_to_real"] = _time_to_real          # a scan clock converts the same few intervals every scan

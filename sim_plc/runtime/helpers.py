@@ -210,6 +210,21 @@ def mux(k: int, *vals):
     raise StRuntimeError(f"MUX selector {k} outside 0..{len(vals) - 1}")
 
 
+def int_to_f32(x: int):
+    """A 64-bit integer to REAL in one rounding (to nearest, ties to even), as C's (float) of a
+    LINT or ULINT; float(x) first would round twice where x lies just past a REAL midpoint."""
+    if -(1 << 53) <= x <= 1 << 53:
+        return f32(float(x))                    # exact as a double: one rounding, to REAL
+    n = -x if x < 0 else x
+    shift = n.bit_length() - 24
+    q, r = divmod(n, 1 << shift)
+    half = 1 << (shift - 1)
+    if r > half or (r == half and q & 1):
+        q += 1
+    v = f32(float(q << shift))                  # q has at most 25 bits: exact as a double and as a REAL
+    return -v if x < 0 else v
+
+
 def rol(x: int, n: int, bits: int) -> int:
     n %= bits
     mask = (1 << bits) - 1

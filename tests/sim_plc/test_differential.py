@@ -665,3 +665,20 @@ def test_a_constant_case_selector_is_a_ulint_as_matiec_stores_it(openplc):
                f"CASE 3 OF 1..5: o_pos := {v} + 1; ELSE o_pos := 0; END_CASE;",
                "CASE -1 OF -1: o_neg := 1; 0..5: o_neg := 2; ELSE o_neg := 3; END_CASE;"]
     assert_equal(run(openplc, p, 20, seed=14, domains={"v": lambda rng: rng.randint(-100, 100)}, p_change=0.5))
+
+
+def test_a_64_bit_integer_to_real_is_rounded_once(openplc):
+    """C converts a LINT, ULINT or LWORD to REAL in one rounding (cvtsi2ss); through a double
+    first, a value just past a REAL midpoint lands on it and ties to even the other way:
+    2**60 + 2**36 + 1 is 2**60 + 2**37 in C, was 2**60."""
+    p = Prog("i64_to_real")
+    li, lu, lw = p.inp("li", "LINT"), p.inp("lu", "ULINT"), p.inp("lw", "LWORD")
+    p.out("o_li", "REAL", f"LINT_TO_REAL({li})")
+    p.out("o_lu", "REAL", f"ULINT_TO_REAL({lu})")
+    p.out("o_lw", "REAL", f"LWORD_TO_REAL({lw})")
+    p.out("o_sum", "REAL", f"LINT_TO_REAL({li} + 1) + 1.0")
+    edges = [2**60 + 2**36 + 1, 2**60 + 2**36, 2**60 + 3 * 2**36 - 1, 2**53 + 3, 2**62 + 2**38 + 5, 12345]
+    domains = {"li": lambda rng: rng.choice(edges) * rng.choice([1, -1]),
+               "lu": lambda rng: rng.choice(edges + [2**63 + 2**39 + 1, 2**64 - 2**39 - 1]),
+               "lw": lambda rng: rng.choice(edges + [2**63 + 2**39 + 7])}
+    assert_equal(run(openplc, p, 60, seed=21, domains=domains, p_change=0.5))
