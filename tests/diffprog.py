@@ -24,6 +24,8 @@ class Prog:
     decls: list[str] = field(default_factory=list)          # located declarations
     locals: list[str] = field(default_factory=list)         # unlocated ones (FB instances, temporaries)
     constants: list[str] = field(default_factory=list)      # VAR CONSTANT declarations
+    externals: list[str] = field(default_factory=list)      # VAR_EXTERNAL declarations
+    globals: list[str] = field(default_factory=list)        # the CONFIGURATION's VAR_GLOBAL declarations
     body: list[str] = field(default_factory=list)
     inputs: dict[str, tuple[str, str]] = field(default_factory=dict)   # name -> (address, type)
     _next: dict[str, int] = field(default_factory=lambda: {"IX": 0, "QX": 0, "W": 0, "D": 0, "L": 0})
@@ -68,8 +70,12 @@ class Prog:
         local_block = f"  VAR\n{local}\n  END_VAR\n" if self.locals else ""
         consts = "\n".join(f"    {d}" for d in self.constants)
         const_block = f"  VAR CONSTANT\n{consts}\n  END_VAR\n" if self.constants else ""
-        return (f"PROGRAM {self.name}\n  VAR\n{decls}\n  END_VAR\n{const_block}{local_block}{body}\nEND_PROGRAM\n\n"
-                f"CONFIGURATION Config0\n  RESOURCE Res0 ON PLC\n"
+        ext = "\n".join(f"    {d}" for d in self.externals)
+        ext_block = f"  VAR_EXTERNAL\n{ext}\n  END_VAR\n" if self.externals else ""
+        glob = "\n".join(f"    {d}" for d in self.globals)
+        glob_block = f"  VAR_GLOBAL\n{glob}\n  END_VAR\n" if self.globals else ""
+        return (f"PROGRAM {self.name}\n  VAR\n{decls}\n  END_VAR\n{const_block}{ext_block}{local_block}{body}\n"
+                f"END_PROGRAM\n\nCONFIGURATION Config0\n{glob_block}  RESOURCE Res0 ON PLC\n"
                 f"    TASK main_task(INTERVAL := T#{self.interval_ms}ms, PRIORITY := 0);\n"
                 f"    PROGRAM instance0 WITH main_task : {self.name};\n  END_RESOURCE\nEND_CONFIGURATION\n")
 

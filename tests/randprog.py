@@ -1,27 +1,34 @@
 """Seeded random ST programs for the differential suite: well-typed programs MatIEC accepts and
 whose behaviour C defines, built to find where the soft PLC and MatIEC's C part.
 
-`generate(seed)` gives a `RandomProgram`: the ST text (types, functions, function blocks and a
-PROGRAM whose inputs and outputs are located through diffprog.Prog) and its located inputs, for
+`generate(seed)` gives a `RandomProgram`: the ST text (types, globals, functions, function blocks and
+a PROGRAM whose inputs and outputs are located through diffprog.Prog) and its located inputs, for
 diffprog.random_trace. What a program may hold: FUNCTION_BLOCKs with VAR_INPUT / VAR_OUTPUT /
-VAR_IN_OUT / VAR of elementary types, ARRAY [1..n] and STRUCT types (declared in TYPE), nested
-instances and TON timers, calls giving some inputs and not others, outputs taken by `=>` and read
-as `inst.out`, inputs assigned from outside (`inst.x := ...`); FUNCTIONs; IF, CASE, FOR (constant
-and variable bounds, steps 1, 2 and -1), WHILE and REPEAT with counters, EXIT, RETURN; MIN, MAX,
-LIMIT, ABS, SEL, SQRT, SHL / SHR, NOT / AND / OR / XOR on WORD; conversions between INT, DINT,
-UINT, UDINT, WORD, BOOL, REAL and LREAL.
+VAR_IN_OUT / VAR / VAR_TEMP of elementary types, ARRAY [1..n] and STRUCT types (declared in TYPE),
+VAR_GLOBALs of the CONFIGURATION read and written through VAR_EXTERNAL by blocks and the program,
+nested instances and the standard blocks (TON, TOF, TP, R_TRIG, F_TRIG, CTU / CTD / CTUD and their
+_DINT / _LINT / _UDINT / _ULINT forms), calls giving some inputs and not others, outputs taken by `=>`
+and read as `inst.out`, inputs assigned from outside (`inst.x := ...`); FUNCTIONs; IF, CASE, FOR
+(constant and variable bounds, steps 1, 2 and -1), WHILE and REPEAT with counters, EXIT, RETURN;
+MIN, MAX, LIMIT, ABS, SEL, SQRT; NOT / AND / OR / XOR and SHL / SHR / ROL / ROR on BYTE, WORD,
+DWORD and LWORD; conversions X_TO_Y between BOOL, SINT, INT, DINT, LINT, USINT, UINT, UDINT, ULINT,
+BYTE, WORD, DWORD, LWORD, REAL and LREAL.
 
-What keeps C defined: every expression carries the bounds of its value as C computes it (INT,
-UINT and WORD in C's int, DINT in int32, UDINT in unsigned int, which wraps); an operation whose
-result could leave what C computes it in is given operands narrowed by LIMIT first. Divisors are
-positive, array indexes are a constant, a LIMIT into the array's bounds or a FOR variable whose
-bounds lie inside them, loops have constant or LIMITed bounds or a counter, REAL to integer
+What keeps C defined: every expression carries the bounds of its value as C computes it (SINT,
+INT, USINT, UINT, BYTE and WORD in C's int, stored truncated to their type; DINT in int32, LINT in
+int64; UDINT and DWORD in unsigned int, ULINT and LWORD in unsigned long, which wrap); an operation
+whose result could leave what C computes it in is given operands narrowed by LIMIT first. NOT of a
+BYTE or WORD is ~ of an int (negative); a shift is by less than the width, and ROL / ROR of a DWORD
+or LWORD by at least 1 (MatIEC's C shifts by the width minus N too). Divisors are positive or a
+constant below -1, array indexes are a constant, a LIMIT into the array's bounds or a FOR variable
+whose bounds lie inside them, loops have constant or LIMITed bounds or a counter, REAL to integer
 conversions take values inside the destination (a LIMIT where needed), and every REAL or LREAL
 stored lies within +-RB (a LIMIT where the value could exceed it), so no sum or product reaches
-infinity or NaN. Internal state shows: each block copies its locals, loop variables and nested
-instances' outputs into dbg outputs at the start of its body, and the program puts every
-elementary leaf it can reach (variables, array elements, struct fields, instance members) on a
-located output at the end of each scan.
+infinity or NaN. Counters count only below PV and above 0, so their CV never overflows. Internal
+state shows: each block copies its locals, externals, loop variables and nested instances' outputs
+into dbg outputs at the start of its body, and the program puts every elementary leaf it can reach
+(variables, globals, array elements, struct fields, instance members) on a located output at the
+end of each scan (at most 120).
 
 `PYTHONPATH=. python tests/randprog.py FIRST LAST [NSCANS]` runs seeds FIRST..LAST-1 against
 MatIEC and prints each one that differs or is refused (the toolchain is needed, as for the
@@ -36,19 +43,48 @@ from typing import Union
 
 from diffprog import Prog
 
-INT_RANGE = {"INT": (-2**15, 2**15 - 1), "UINT": (0, 2**16 - 1), "WORD": (0, 2**16 - 1),
-             "DINT": (-2**31, 2**31 - 1), "UDINT": (0, 2**32 - 1)}
+INT_RANGE = {"SINT": (-2**7, 2**7 - 1), "INT": (-2**15, 2**15 - 1), "DINT": (-2**31, 2**31 - 1),
+             "LINT": (-2**63, 2**63 - 1), "USINT": (0, 2**8 - 1), "UINT": (0, 2**16 - 1), "UDINT": (0, 2**32 - 1),
+             "ULINT": (0, 2**64 - 1), "BYTE": (0, 2**8 - 1), "WORD": (0, 2**16 - 1), "DWORD": (0, 2**32 - 1),
+             "LWORD": (0, 2**64 - 1)}
 C_INT = (-2**31, 2**31 - 1)
-SIGNED = ("INT", "DINT")
-ARITH = ("INT", "DINT", "UINT", "UDINT")
+C_LINT = (-2**63, 2**63 - 1)
+SIGNED = ("SINT", "INT", "DINT", "LINT")
+UNSIGNED = ("USINT", "UINT", "UDINT", "ULINT")
+ARITH = SIGNED + UNSIGNED
+BITS = ("BYTE", "WORD", "DWORD", "LWORD")
+WIDTH = {"BYTE": 8, "WORD": 16, "DWORD": 32, "LWORD": 64}
+IN_INT = ("SINT", "INT", "DINT", "USINT", "UINT", "BYTE", "WORD")   # C computes these in int (DINT: int32)
+WRAPS = ("UDINT", "ULINT", "DWORD", "LWORD")                        # unsigned int / long: wrap in C
 REALS = ("REAL", "LREAL")
-NUMERIC = ARITH + ("WORD",) + REALS
+NUMERIC = ARITH + BITS + REALS
 ELEM = ("BOOL",) + NUMERIC
 RB = 1.0e6                  # every REAL / LREAL stored lies within +-RB
 RMAX = 1.0e30               # no REAL expression's bound passes this (its operands are narrowed first)
 # REAL -> integer is defined in C only where the value fits the destination
-FITS = {"INT": (-30000.0, 30000.0), "DINT": (-2.0e9, 2.0e9), "UINT": (0.0, 65000.0), "UDINT": (0.0, 4.0e9),
-        "WORD": (0.0, 65000.0)}
+FITS = {"SINT": (-120.0, 120.0), "INT": (-30000.0, 30000.0), "DINT": (-2.0e9, 2.0e9), "LINT": (-9.0e15, 9.0e15),
+        "USINT": (0.0, 250.0), "UINT": (0.0, 65000.0), "UDINT": (0.0, 4.0e9), "ULINT": (0.0, 9.0e15),
+        "BYTE": (0.0, 250.0), "WORD": (0.0, 65000.0), "DWORD": (0.0, 4.0e9), "LWORD": (0.0, 9.0e15)}
+# the standard blocks: inputs and outputs (name, type); counters' PV / CV take the type of the name's tail
+STD_IO = {"TON": ((("IN", "BOOL"), ("PT", "TIME")), (("Q", "BOOL"), ("ET", "TIME"))),
+          "R_TRIG": ((("CLK", "BOOL"),), (("Q", "BOOL"),)),
+          "CTU": ((("CU", "BOOL"), ("R", "BOOL"), ("PV", "INT")), (("Q", "BOOL"), ("CV", "INT"))),
+          "CTD": ((("CD", "BOOL"), ("LD", "BOOL"), ("PV", "INT")), (("Q", "BOOL"), ("CV", "INT"))),
+          "CTUD": ((("CU", "BOOL"), ("CD", "BOOL"), ("R", "BOOL"), ("LD", "BOOL"), ("PV", "INT")),
+                   (("QU", "BOOL"), ("QD", "BOOL"), ("CV", "INT")))}
+STD_IO["TOF"] = STD_IO["TP"] = STD_IO["TON"]
+STD_IO["F_TRIG"] = STD_IO["R_TRIG"]
+STD_KINDS = ("TON", "TON", "TOF", "TP", "R_TRIG", "F_TRIG", "CTU", "CTD", "CTUD")
+COUNTER_TYPES = ("INT", "INT", "DINT", "LINT", "UDINT", "ULINT")
+
+
+def std_io(kind: str) -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
+    """The inputs and outputs of a standard block (CTU_DINT: CTU's, PV and CV DINT)."""
+    base, _, ct = kind.partition("_") if kind.startswith("CT") else (kind, "", "")
+    ins, outs = STD_IO[base]
+    if not ct:
+        return ins, outs
+    return (tuple((n, ct if n == "PV" else t) for n, t in ins), tuple((n, ct if n == "CV" else t) for n, t in outs))
 
 
 @dataclass(frozen=True)
@@ -107,7 +143,7 @@ class Scope:
     kind: str                                        # PROGRAM / FUNCTION_BLOCK / FUNCTION
     vars: list[Var]
     instances: list[tuple[str, FB]] = field(default_factory=list)
-    timers: list[str] = field(default_factory=list)
+    timers: list[tuple[str, str]] = field(default_factory=list)     # standard blocks: name, kind
     funcs: list[Func] = field(default_factory=list)
     loop_free: list[str] = field(default_factory=list)     # FOR variables not in use
     counters_free: list[str] = field(default_factory=list)
@@ -135,17 +171,19 @@ def as_type(e: Ex) -> tuple[float, float]:
 
 
 def in_c(t: str, lo: float, hi: float) -> bool:
-    """Whether C computes a result of these bounds without overflow (UDINT wraps: always)."""
-    if t in ("INT", "UINT", "WORD", "DINT"):
+    """Whether C computes a result of these bounds without overflow (UDINT and ULINT wrap: always)."""
+    if t in IN_INT:
         return C_INT[0] <= lo and hi <= C_INT[1]
+    if t == "LINT":
+        return C_LINT[0] <= lo and hi <= C_LINT[1]
     if t in REALS:
         return -RMAX <= lo and hi <= RMAX
     return True
 
 
 def unsigned_result(t: str, lo: float, hi: float) -> tuple[float, float]:
-    if t == "UDINT" and (lo < 0 or hi > INT_RANGE["UDINT"][1]):
-        return INT_RANGE["UDINT"]
+    if t in WRAPS and (lo < 0 or hi > INT_RANGE[t][1]):
+        return INT_RANGE[t]
     return lo, hi
 
 
@@ -156,6 +194,7 @@ class Gen:
         self.structs: list[StructT] = []
         self.funcs: list[Func] = []
         self.fbs: list[FB] = []
+        self.globals: list[Var] = []        # the CONFIGURATION's VAR_GLOBALs
         self.n = 0
 
     def fresh(self, prefix: str) -> str:
@@ -167,7 +206,8 @@ class Gen:
 
     # ------------------------------------------------------------ types
     def elem_type(self) -> str:
-        return self.rng.choice(("BOOL", "INT", "INT", "DINT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL", "LREAL"))
+        return self.rng.choice(("BOOL", "BOOL", "INT", "INT", "DINT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL",
+                                "LREAL", "SINT", "USINT", "LINT", "ULINT", "BYTE", "DWORD", "LWORD"))
 
     def any_type(self) -> Type:
         pick = self.rng.random()
@@ -179,7 +219,8 @@ class Gen:
 
     def gen_types(self) -> str:
         for _ in range(self.rng.randint(1, 3)):
-            self.arrays.append(ArrT(self.fresh("T_A"), self.rng.choice(("INT", "DINT", "REAL", "BOOL", "UINT", "LREAL")),
+            self.arrays.append(ArrT(self.fresh("T_A"), self.rng.choice(("INT", "DINT", "REAL", "BOOL", "UINT", "LREAL", "SINT", "BYTE",
+                                                                                "LINT", "DWORD")),
                                     self.rng.randint(2, 5)))
         for _ in range(self.rng.randint(1, 2)):
             fields: list[tuple[str, Union[str, ArrT, StructT]]] = []
@@ -210,8 +251,11 @@ class Gen:
         for inst, fb in sc.instances:
             out += [(f"{inst}.{v.name}", v.type, True) for v in fb.inputs]
             out += [(f"{inst}.{v.name}", v.type, False) for v in fb.outputs]
-        for tm in sc.timers:
-            out += [(f"{tm}.Q", "BOOL", False), (f"TIME_TO_DINT({tm}.ET)", "DINT", False)]
+        for tm, kind in sc.timers:
+            ins, outs = std_io(kind)
+            out += [(f"{tm}.{n}", t, True) for n, t in ins if t != "TIME"]
+            out += [(f"{tm}.{n}", t, False) if t != "TIME" else (f"TIME_TO_DINT({tm}.{n})", "DINT", False)
+                    for n, t in outs]
         return out
 
     def leaves(self, base: str, t: Type) -> list[tuple[str, str, tuple[int, ...]]]:
@@ -251,8 +295,8 @@ class Gen:
             return self.bool_expr(sc, d)
         if t in REALS:
             return self.real_expr(t, sc, d)
-        if t == "WORD":
-            return self.word_expr(sc, d)
+        if t in BITS:
+            return self.bits_expr(t, sc, d)
         return self.int_expr(t, sc, d)
 
     def read(self, t: str, sc: Scope, d: int) -> Ex | None:
@@ -283,9 +327,14 @@ class Gen:
         r = self.rng
         if t == "BOOL":
             return Ex(r.choice(("TRUE", "FALSE")), t)
-        if t == "WORD":
-            v = r.choice((0, 1, 0xFF, 0xFF00, 0xFFFF, 0x8000, r.randint(0, 0xFFFF)))
-            return Ex(f"16#{v:04X}", t, v, v, literal=True, const=True)
+        if t in BITS:
+            w = WIDTH[t]
+            top = 2**w - 1
+            v = r.choice((0, 1, 0xFF, top, top ^ 0xFF, 1 << (w - 1), r.randint(0, top)))
+            text = f"16#{v:0{w // 4}X}"
+            if v > C_INT[1]:                # an untyped literal past C's int is a C long (fuzz-findings.md)
+                return Ex(f"{t}#{text}", t, v, v, const=True)
+            return Ex(text, t, v, v, literal=True, const=True)
         if t in REALS:
             x = r.choice((0.0, 0.1, 0.5, 1.5, 2.5, -2.5, 0.25, 3.0, 100.0, 1.0e-3, round(r.uniform(-1000, 1000), 3)))
             text = f"{x!r}" if "e" not in repr(x) else f"{x:.6f}"
@@ -296,8 +345,8 @@ class Gen:
         v = r.choice((0, 1, 2, 3, 5, 7, 10, 100, r.randint(-300, 300), r.randint(lo, hi)))
         if t in SIGNED and r.random() < 0.3:
             v = -v
-        v = max(lo, min(hi, v))
-        if r.random() < 0.15 or v > C_INT[1]:      # an untyped literal past C's int is a C long (fuzz-findings.md)
+        v = max(lo + 1 if t == "LINT" else lo, min(hi, v))
+        if r.random() < 0.15 or not C_INT[0] <= v <= C_INT[1]:    # past C's int: a C long (fuzz-findings.md)
             return Ex(f"{t}#{v}", t, v, v, const=True)
         return Ex(f"({v})" if v < 0 else str(v), t, v, v, literal=True, const=True)
 
@@ -313,7 +362,7 @@ class Gen:
         if e.type in REALS:
             return Ex(f"LIMIT({-k!r}, {e.text}, {k!r})", e.type, max(e.lo, -k) if e.lo >= -k else -k, min(e.hi, k))
         k = min(k, INT_RANGE[e.type][1])
-        lo = 0 if e.type in ("UINT", "UDINT", "WORD") else -int(k)
+        lo = 0 if e.type not in SIGNED else -int(k)
         lo_t = f"({lo})" if lo < 0 else str(lo)
         return Ex(f"LIMIT({lo_t}, {e.text}, {int(k)})", e.type, lo, int(k))
 
@@ -367,7 +416,7 @@ class Gen:
             v = self.rng.randint(1, 20)
             return Ex(str(v), t, v, v, literal=True, const=True)
         e = self.expr(t, sc, d - 1)
-        m = self.rng.choice((3, 10, 100, 1000))
+        m = min(self.rng.choice((3, 10, 100, 1000)), INT_RANGE[t][1])
         return Ex(f"LIMIT(1, {e.text}, {m})", t, 1, m)
 
     def div(self, t: str, sc: Scope, d: int) -> Ex:
@@ -402,7 +451,7 @@ class Gen:
         lo, hi = as_type(a)
         if t in REALS:
             return Ex(f"ABS({a.text})", t, 0.0, max(abs(lo), abs(hi)))
-        if t == "DINT" and lo <= C_INT[0]:
+        if (t == "DINT" and lo <= C_INT[0]) or (t == "LINT" and lo <= C_LINT[0]):
             a = self.narrow(a, 2.0**30)
             lo, hi = a.lo, a.hi
         m = max(abs(lo), abs(hi))
@@ -466,26 +515,37 @@ class Gen:
             return Ex(text, t, *INT_RANGE[t])
         return Ex(text, t, -RB, RB) if t in REALS else Ex(text, t)
 
-    def word_expr(self, sc: Scope, d: int) -> Ex:
-        full = (-2**16, 2**16 - 1)           # NOT w is ~ of C's int: negative
+    def bits_expr(self, t: str, sc: Scope, d: int) -> Ex:
+        """BYTE and WORD are computed in C's int (NOT b is ~ of an int: negative), DWORD and LWORD
+        in unsigned int and long; SHL / SHR / ROL / ROR return the type."""
+        w = WIDTH[t]
+        full = (-2**w, 2**w - 1) if t in IN_INT else INT_RANGE[t]
         if d <= 0:
-            return self.leaf("WORD", sc, d)
-        pick = self.rng.randrange(7)
+            return self.leaf(t, sc, d)
+        pick = self.rng.randrange(8)
         if pick == 0:
-            return self.leaf("WORD", sc, d)
+            return self.leaf(t, sc, d)
         if pick == 1:
-            a, b = self.both(self.word_expr(sc, d - 1), self.word_expr(sc, d - 1))
-            return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", "WORD", *full)
+            a, b = self.both(self.bits_expr(t, sc, d - 1), self.bits_expr(t, sc, d - 1))
+            return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", t, *full)
         if pick == 2:
-            return Ex(f"(NOT {self.typed(self.word_expr(sc, d - 1)).text})", "WORD", *full)
-        if pick == 3:
-            a = self.typed(self.word_expr(sc, d - 1))
-            return Ex(f"{self.rng.choice(('SHL', 'SHR'))}({a.text}, {self.rng.randint(0, 15)})", "WORD", 0, 2**16 - 1)
-        if pick == 4:
-            return self.convert("WORD", sc, d)
+            return Ex(f"(NOT {self.typed(self.bits_expr(t, sc, d - 1)).text})", t, *full)
+        if pick in (3, 4):
+            a = self.typed(self.bits_expr(t, sc, d - 1))
+            fn = self.rng.choice(("SHL", "SHR", "ROL", "ROR"))
+            # C shifts by less than the width; ROL / ROR shift by width - N too: N = 0 is undefined
+            # for DWORD and LWORD (IN >> 32), fine for BYTE and WORD (promoted to int)
+            nlo = 1 if fn in ("ROL", "ROR") and t not in IN_INT else 0
+            if self.chance(0.7):
+                n = str(self.rng.randint(nlo, w - 1))
+            else:
+                n = f"LIMIT({nlo}, {self.typed(self.int_expr('INT', sc, min(d - 1, 1))).text}, {w - 1})"
+            return Ex(f"{fn}({a.text}, {n})", t, *INT_RANGE[t])
         if pick == 5:
-            return self.sel("WORD", sc, d)
-        return self.minmax("WORD", sc, d)
+            return self.convert(t, sc, d)
+        if pick == 6:
+            return self.sel(t, sc, d)
+        return self.minmax(t, sc, d)
 
     def bool_expr(self, sc: Scope, d: int) -> Ex:
         if d <= 0:
@@ -580,7 +640,7 @@ class Gen:
         return lines + ["END_IF;"]
 
     def case_stmt(self, sc: Scope, depth: int) -> list[str]:
-        t = self.rng.choice(("INT", "INT", "DINT", "UINT"))
+        t = self.rng.choice(("INT", "INT", "DINT", "UINT", "SINT", "USINT", "LINT", "ULINT"))
         e = self.expr(t, sc, self.edepth())
         if e.const:             # MatIEC makes a constant selector a ULINT: negative labels never match
             t = "INT"
@@ -615,6 +675,8 @@ class Gen:
 
     def for_stmt(self, sc: Scope, depth: int) -> list[str]:
         k = sc.loop_free.pop(0)
+        kt = next(v.type for v in sc.vars if v.name == k)
+        assert isinstance(kt, str)
         n = self.rng.choice([a.n for a in self.arrays] + [3, 4])
         style = self.rng.randrange(5)
         if style == 0:                                  # constant bounds
@@ -622,11 +684,11 @@ class Gen:
         elif style == 1:                                # downwards
             head, bound = f"FOR {k} := {n} TO 1 BY -1 DO", (1, n)
         elif style == 2:                                # a bound that varies
-            head, bound = f"FOR {k} := 1 TO LIMIT(0, {self.int_expr('INT', sc, 2).text}, {n}) DO", (1, n)
+            head, bound = f"FOR {k} := 1 TO LIMIT(0, {self.typed(self.int_expr(kt, sc, 2)).text}, {n}) DO", (1, n)
         elif style == 3:                                # a start that varies, step 2
-            head, bound = f"FOR {k} := LIMIT(1, {self.int_expr('INT', sc, 1).text}, {n}) TO {n} BY 2 DO", (1, n)
+            head, bound = f"FOR {k} := LIMIT(1, {self.typed(self.int_expr(kt, sc, 1)).text}, {n}) TO {n} BY 2 DO", (1, n)
         else:                                           # downwards from a start that varies
-            head, bound = f"FOR {k} := LIMIT(0, {self.int_expr('INT', sc, 1).text}, {n}) TO 1 BY -1 DO", (1, n)
+            head, bound = f"FOR {k} := LIMIT(0, {self.typed(self.int_expr(kt, sc, 1)).text}, {n}) TO 1 BY -1 DO", (1, n)
         sc.bound[k] = bound
         sc.loops += 1
         body = self.stmts(sc, self.rng.randint(1, 3), depth - 1)
@@ -691,22 +753,38 @@ class Gen:
         return [f"{inst}({', '.join(args)});"]
 
     def timer_call(self, sc: Scope, depth: int, tm: str | None = None) -> list[str]:
-        tm = tm or self.rng.choice(sc.timers)
-        args = [f"IN := {self.bool_expr(sc, 1).text}"]
-        if self.chance(0.85):
-            args.append(f"PT := T#{self.rng.choice((0, 20, 30, 50, 100))}ms")
-        if self.chance(0.3):
-            cands = self.elem_places(sc, "BOOL", True)
-            if cands:
-                tmpl, ns = self.rng.choice(cands)
-                args.append(f"Q => {self.fill(sc, tmpl, ns, 1)}")
+        """A call of a standard block (a timer, an edge, a counter): some inputs, some outputs =>."""
+        if tm is None:
+            tm, kind = self.rng.choice(sc.timers)
+        else:
+            kind = dict(sc.timers)[tm]
+        ins, outs = std_io(kind)
+        args = []
+        for j, (n, t) in enumerate(ins):
+            if not self.chance(0.9 if j == 0 else 0.6):
+                continue
+            if t == "TIME":
+                args.append(f"{n} := T#{self.rng.choice((0, 20, 30, 50, 100))}ms")
+            elif t == "BOOL":
+                e = self.bool_expr(sc, 1)
+                args.append(f"{n} := {e.text if j == 0 or self.chance(0.5) else 'FALSE'}")
+            else:
+                args.append(f"{n} := {self.expr(t, sc, self.rng.choice((0, 1, 2))).text}")
+        for n, t in outs:
+            if t != "TIME" and self.chance(0.3):
+                cands = [c for c in self.elem_places(sc, t, True) if not c[0].startswith(tm + ".")]
+                if cands:
+                    tmpl, ns = self.rng.choice(cands)
+                    args.append(f"{n} => {self.fill(sc, tmpl, ns, 1)}")
+        if self.chance(0.2):
+            self.rng.shuffle(args)
         return [f"{tm}({', '.join(args)});"]
 
     def with_calls(self, sc: Scope, body: list[list[str]]) -> list[str]:
         """The statements with a call of each instance and timer put among them."""
         for inst, _ in sc.instances:
             body.insert(self.rng.randint(0, len(body)), self.fb_call(sc, 1, inst))
-        for tm in sc.timers:
+        for tm, _ in sc.timers:
             body.insert(self.rng.randint(0, len(body)), self.timer_call(sc, 1, tm))
         return [line for s in body for line in s]
 
@@ -723,12 +801,13 @@ class Gen:
         for prefix, free, count in (("k", sc.loop_free, 3), ("c", sc.counters_free, 2)):
             for _ in range(count):
                 name = self.fresh(prefix)
+                t = self.rng.choice(("INT", "INT", "INT", "SINT", "DINT", "LINT")) if prefix == "k" else "INT"
                 free.append(name)
-                sc.vars.append(Var(name, "INT", writable=False))
-                decls.append(f"{name} : INT;")
+                sc.vars.append(Var(name, t, writable=False))
+                decls.append(f"{name} : {t};")
 
     def instances(self, sc: Scope, decls: list[str], nmax: int) -> None:
-        """Instances of blocks made so far (and their in-outs' variables), and TON timers."""
+        """Instances of blocks made so far (and their in-outs' variables), and standard blocks."""
         for _ in range(self.rng.randint(0, nmax) if self.fbs else 0):
             fb = self.rng.choice(self.fbs)
             inst = self.fresh("i_")
@@ -738,10 +817,26 @@ class Gen:
                 own = Var(self.fresh("io"), v.type)
                 sc.vars.append(own)
                 decls.append(self.var_decl(own))
-        for _ in range(self.rng.choice((0, 0, 1, 2))):
+        for _ in range(self.rng.choice((0, 0, 1, 2, 3))):
+            kind = self.rng.choice(STD_KINDS)
+            if kind.startswith("CT"):
+                ct = self.rng.choice(COUNTER_TYPES)
+                kind += "" if ct == "INT" else "_" + ct
             tm = self.fresh("tm")
-            sc.timers.append(tm)
-            decls.append(f"{tm} : TON;")
+            sc.timers.append((tm, kind))
+            decls.append(f"{tm} : {kind};")
+
+    def gen_globals(self) -> None:
+        """VAR_GLOBALs, read and written by blocks (VAR_EXTERNAL) and the program."""
+        for _ in range(self.rng.choice((0, 1, 2, 3))):
+            t = self.any_type()
+            self.globals.append(Var(self.fresh("g"), t, init=self.maybe_init(t)))
+
+    def externals(self, sc: Scope, p: float) -> list[str]:
+        """Some of the globals (each with probability p) as the scope's VAR_EXTERNALs."""
+        ext = [Var(g.name, g.type) for g in self.globals if self.chance(p)]
+        sc.vars += ext
+        return [self.var_decl(v) for v in ext]
 
     def gen_func(self) -> str:
         name = self.fresh("F_")
@@ -772,6 +867,7 @@ class Gen:
         temps = [Var(self.fresh("tv"), self.elem_type()) for _ in range(self.rng.choice((0, 0, 1, 2)))]
         sc = Scope("FUNCTION_BLOCK", [*fb.inputs, *fb.outputs, *fb.inouts, *local, *temps], funcs=list(self.funcs))
         decls = [self.var_decl(v) for v in local]
+        ext = self.externals(sc, 0.6)
         self.loop_vars(sc, decls)
         self.instances(sc, decls, 2)
         # the block's internal state, as it stood when the call began, on dbg outputs
@@ -779,7 +875,7 @@ class Gen:
         hidden = [v for v in sc.vars if v not in fb.inputs + fb.outputs + fb.inouts]
         inner = [(v.name, v.type) for v in hidden] + [
             (f"{i}.{o.name}", o.type) for i, f in sc.instances for o in f.outputs] + [
-            (f"{tm}.Q", "BOOL") for tm in sc.timers]
+            (f"{tm}.{n}", t) for tm, kind in sc.timers for n, t in std_io(kind)[1] if t != "TIME"]
         for base, t in inner:
             out = Var(self.fresh("dbg"), t)
             dbg.append(out)
@@ -791,6 +887,7 @@ class Gen:
                           *section("VAR_INPUT", [self.var_decl(v) for v in fb.inputs]),
                           *section("VAR_OUTPUT", [self.var_decl(v) for v in fb.outputs]),
                           *section("VAR_IN_OUT", [self.var_decl(v) for v in fb.inouts]),
+                          *section("VAR_EXTERNAL", ext),
                           *section("VAR", decls),
                           *section("VAR_TEMP", [self.var_decl(v) for v in temps]),
                           *indent(body), "END_FUNCTION_BLOCK", ""])
@@ -798,12 +895,15 @@ class Gen:
     def gen_program(self, seed: int) -> Prog:
         p = Prog(f"rand{seed}")
         ins = []
-        for t in ("BOOL", "BOOL", "BOOL", "INT", "INT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL", "LREAL"):
+        for t in ("BOOL", "BOOL", "BOOL", "INT", "INT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL", "LREAL",
+                  "SINT", "USINT", "BYTE", "LINT", "ULINT", "DWORD", "LWORD"):
             ins.append(Var(p.inp(self.fresh("x"), t), t, writable=False))
         local = [Var(self.fresh("v"), t, init=self.maybe_init(t)) for t in
                  (self.any_type() for _ in range(self.rng.randint(3, 7)))]
         sc = Scope("PROGRAM", [*ins, *local], funcs=list(self.funcs))
         decls = [self.var_decl(v) for v in local]
+        p.externals += self.externals(sc, 1.0)
+        p.globals += [self.var_decl(v) for v in self.globals]
         self.loop_vars(sc, decls)
         self.instances(sc, decls, 3)
         p.locals += decls
@@ -816,7 +916,7 @@ class Gen:
             for tmpl, lt, ns in self.leaves(base, t):
                 for idx in expand(ns):
                     n += 1
-                    if n > 80:
+                    if n > 120:
                         return p
                     p.out(self.fresh("o"), lt, tmpl.format(*idx))
         return p
@@ -844,6 +944,7 @@ def expand(ns: tuple[int, ...]) -> list[tuple[int, ...]]:
 def generate(seed: int) -> RandomProgram:
     g = Gen(random.Random(seed))
     parts = [g.gen_types()]
+    g.gen_globals()
     for _ in range(g.rng.randint(0, 2)):
         parts.append(g.gen_func())
     for _ in range(g.rng.randint(1, 3)):
