@@ -53,6 +53,13 @@ class Prog:
             self.body.insert(0, f"{name} := {located}_TO_{iec_type}({vname});")
         return name
 
+    def global_at(self, name: str, iec_type: str, direction: str) -> None:
+        """A located VAR_GLOBAL of the CONFIGURATION (16 bits or more, or BOOL); "in": an input."""
+        addr = self._address(iec_type, direction)
+        self.globals.append(f"{name} AT {addr} : {iec_type};")
+        if direction == "in":
+            self.inputs[name] = (addr, iec_type)
+
     def out(self, name: str, iec_type: str, expr: str | None = None) -> None:
         """A located output; with expr, assigned at the end of the body (else the body assigns it)."""
         located = WIDE.get(iec_type, iec_type)
@@ -72,8 +79,11 @@ class Prog:
         const_block = f"  VAR CONSTANT\n{consts}\n  END_VAR\n" if self.constants else ""
         ext = "\n".join(f"    {d}" for d in self.externals)
         ext_block = f"  VAR_EXTERNAL\n{ext}\n  END_VAR\n" if self.externals else ""
-        glob = "\n".join(f"    {d}" for d in self.globals)
-        glob_block = f"  VAR_GLOBAL\n{glob}\n  END_VAR\n" if self.globals else ""
+        glob_block = ""
+        for located in (False, True):       # MatIEC wants located and unlocated globals in separate blocks
+            part = [d for d in self.globals if (" AT %" in d) == located]
+            glob = "\n".join(f"    {d}" for d in part)
+            glob_block += f"  VAR_GLOBAL\n{glob}\n  END_VAR\n" if part else ""
         return (f"PROGRAM {self.name}\n  VAR\n{decls}\n  END_VAR\n{const_block}{ext_block}{local_block}{body}\n"
                 f"END_PROGRAM\n\nCONFIGURATION Config0\n{glob_block}  RESOURCE Res0 ON PLC\n"
                 f"    TASK main_task(INTERVAL := T#{self.interval_ms}ms, PRIORITY := 0);\n"

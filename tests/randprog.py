@@ -120,6 +120,7 @@ class Var:
     type: Type
     writable: bool = True
     init: str | None = None
+    at: str | None = None            # a located global: "in" (an input of the trace) or "out"
 
 
 @dataclass
@@ -550,7 +551,7 @@ class Gen:
     def bool_expr(self, sc: Scope, d: int) -> Ex:
         if d <= 0:
             return self.leaf("BOOL", sc, d)
-        pick = self.rng.randrange(6)
+        pick = self.rng.randrange(7)
         if pick == 0:
             return self.leaf("BOOL", sc, d)
         if pick in (1, 2):
@@ -562,6 +563,9 @@ class Gen:
             return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", "BOOL")
         if pick == 4:
             return Ex(f"(NOT {self.bool_expr(sc, d - 1).text})", "BOOL")
+        if pick == 5:                           # C's op == 0 ? 0 : 1 on the parameter (wrapped to its type)
+            src = self.rng.choice(NUMERIC)
+            return Ex(f"{src}_TO_BOOL({self.typed(self.expr(src, sc, d - 1)).text})", "BOOL")
         return self.call_func("BOOL", sc, d)
 
     def real_expr(self, t: str, sc: Scope, d: int) -> Ex:
@@ -830,11 +834,15 @@ class Gen:
         """VAR_GLOBALs, read and written by blocks (VAR_EXTERNAL) and the program."""
         for _ in range(self.rng.choice((0, 1, 2, 3))):
             t = self.any_type()
-            self.globals.append(Var(self.fresh("g"), t, init=self.maybe_init(t)))
+            if isinstance(t, str) and t not in ("SINT", "USINT", "BYTE") and self.chance(0.4):
+                at = self.rng.choice(("in", "out"))
+                self.globals.append(Var(self.fresh("g"), t, writable=at == "out", at=at))
+            else:
+                self.globals.append(Var(self.fresh("g"), t, init=self.maybe_init(t)))
 
     def externals(self, sc: Scope, p: float) -> list[str]:
         """Some of the globals (each with probability p) as the scope's VAR_EXTERNALs."""
-        ext = [Var(g.name, g.type) for g in self.globals if self.chance(p)]
+        ext = [Var(g.name, g.type, g.writable) for g in self.globals if self.chance(p)]
         sc.vars += ext
         return [self.var_decl(v) for v in ext]
 
@@ -903,7 +911,12 @@ class Gen:
         sc = Scope("PROGRAM", [*ins, *local], funcs=list(self.funcs))
         decls = [self.var_decl(v) for v in local]
         p.externals += self.externals(sc, 1.0)
-        p.globals += [self.var_decl(v) for v in self.globals]
+        for g in self.globals:
+            if g.at is not None:
+                assert isinstance(g.type, str)
+                p.global_at(g.name, g.type, g.at)
+            else:
+                p.globals.append(self.var_decl(g))
         self.loop_vars(sc, decls)
         self.instances(sc, decls, 3)
         p.locals += decls
