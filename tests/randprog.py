@@ -433,7 +433,13 @@ class Gen:
         return Ex(f"({a.text} / {b.text})", t, min(a.lo, 0), max(a.hi, 0))
 
     def mod(self, t: str, sc: Scope, d: int) -> Ex:
-        a, b = self.both(self.expr(t, sc, d - 1), self.divisor(t, sc, d))
+        if self.chance(0.2):            # MOD by 0 is 0: MatIEC's C writes (b == 0) ? 0 : a % b
+            e = self.expr(t, sc, d - 1)
+            m = min(self.rng.choice((3, 10, 100)), INT_RANGE[t][1])
+            b = Ex(f"LIMIT(0, {self.typed(e).text}, {m})", t, 0, m)
+        else:
+            b = self.divisor(t, sc, d)
+        a, b = self.both(self.expr(t, sc, d - 1), b)
         if a.const and b.const:
             return a
         m = max(abs(b.lo), abs(b.hi)) - 1
@@ -768,7 +774,13 @@ class Gen:
             if not self.chance(0.9 if j == 0 else 0.6):
                 continue
             if t == "TIME":
-                args.append(f"{n} := T#{self.rng.choice((0, 20, 30, 50, 100))}ms")
+                if self.chance(0.25):               # an interval that varies (negative: at once)
+                    it = self.rng.choice(("INT", "DINT", "UDINT"))
+                    e = self.typed(self.expr(it, sc, 1))
+                    lo = "0" if it == "UDINT" else "(-20)"
+                    args.append(f"{n} := {it}_TO_TIME(LIMIT({lo}, {e.text}, 120))")
+                else:
+                    args.append(f"{n} := T#{self.rng.choice((0, 20, 30, 50, 100))}ms")
             elif t == "BOOL":
                 e = self.bool_expr(sc, 1)
                 args.append(f"{n} := {e.text if j == 0 or self.chance(0.5) else 'FALSE'}")
