@@ -53,10 +53,10 @@ class Prog:
             self.body.insert(0, f"{name} := {located}_TO_{iec_type}({vname});")
         return name
 
-    def global_at(self, name: str, iec_type: str, direction: str) -> None:
+    def global_at(self, name: str, iec_type: str, direction: str, init: str | None = None) -> None:
         """A located VAR_GLOBAL of the CONFIGURATION (16 bits or more, or BOOL); "in": an input."""
         addr = self._address(iec_type, direction)
-        self.globals.append(f"{name} AT {addr} : {iec_type};")
+        self.globals.append(f"{name} AT {addr} : {iec_type}{' := ' + init if init else ''};")
         if direction == "in":
             self.inputs[name] = (addr, iec_type)
 

@@ -848,7 +848,8 @@ class Gen:
             t = self.any_type()
             if isinstance(t, str) and t not in ("SINT", "USINT", "BYTE") and self.chance(0.4):
                 at = self.rng.choice(("in", "out"))
-                self.globals.append(Var(self.fresh("g"), t, writable=at == "out", at=at))
+                init = self.maybe_init(t) if at == "out" else None
+                self.globals.append(Var(self.fresh("g"), t, writable=at == "out", init=init, at=at))
             else:
                 self.globals.append(Var(self.fresh("g"), t, init=self.maybe_init(t)))
 
@@ -926,7 +927,7 @@ class Gen:
         for g in self.globals:
             if g.at is not None:
                 assert isinstance(g.type, str)
-                p.global_at(g.name, g.type, g.at)
+                p.global_at(g.name, g.type, g.at, g.init)
             else:
                 p.globals.append(self.var_decl(g))
         self.loop_vars(sc, decls)
