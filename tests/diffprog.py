@@ -24,6 +24,8 @@ class Prog:
     decls: list[str] = field(default_factory=list)          # located declarations
     locals: list[str] = field(default_factory=list)         # unlocated ones (FB instances, temporaries)
     constants: list[str] = field(default_factory=list)      # VAR CONSTANT declarations
+    externals: list[str] = field(default_factory=list)      # VAR_EXTERNAL declarations
+    globals: list[str] = field(default_factory=list)        # the CONFIGURATION's VAR_GLOBAL declarations
     body: list[str] = field(default_factory=list)
     inputs: dict[str, tuple[str, str]] = field(default_factory=dict)   # name -> (address, type)
     _next: dict[str, int] = field(default_factory=lambda: {"IX": 0, "QX": 0, "W": 0, "D": 0, "L": 0})
@@ -51,6 +53,13 @@ class Prog:
             self.body.insert(0, f"{name} := {located}_TO_{iec_type}({vname});")
         return name
 
+    def global_at(self, name: str, iec_type: str, direction: str, init: str | None = None) -> None:
+        """A located VAR_GLOBAL of the CONFIGURATION (16 bits or more, or BOOL); "in": an input."""
+        addr = self._address(iec_type, direction)
+        self.globals.append(f"{name} AT {addr} : {iec_type}{' := ' + init if init else ''};")
+        if direction == "in":
+            self.inputs[name] = (addr, iec_type)
+
     def out(self, name: str, iec_type: str, expr: str | None = None) -> None:
         """A located output; with expr, assigned at the end of the body (else the body assigns it)."""
         located = WIDE.get(iec_type, iec_type)
@@ -68,8 +77,15 @@ class Prog:
         local_block = f"  VAR\n{local}\n  END_VAR\n" if self.locals else ""
         consts = "\n".join(f"    {d}" for d in self.constants)
         const_block = f"  VAR CONSTANT\n{consts}\n  END_VAR\n" if self.constants else ""
-        return (f"PROGRAM {self.name}\n  VAR\n{decls}\n  END_VAR\n{const_block}{local_block}{body}\nEND_PROGRAM\n\n"
-                f"CONFIGURATION Config0\n  RESOURCE Res0 ON PLC\n"
+        ext = "\n".join(f"    {d}" for d in self.externals)
+        ext_block = f"  VAR_EXTERNAL\n{ext}\n  END_VAR\n" if self.externals else ""
+        glob_block = ""
+        for located in (False, True):       # MatIEC wants located and unlocated globals in separate blocks
+            part = [d for d in self.globals if (" AT %" in d) == located]
+            glob = "\n".join(f"    {d}" for d in part)
+            glob_block += f"  VAR_GLOBAL\n{glob}\n  END_VAR\n" if part else ""
+        return (f"PROGRAM {self.name}\n  VAR\n{decls}\n  END_VAR\n{const_block}{ext_block}{local_block}{body}\n"
+                f"END_PROGRAM\n\nCONFIGURATION Config0\n{glob_block}  RESOURCE Res0 ON PLC\n"
                 f"    TASK main_task(INTERVAL := T#{self.interval_ms}ms, PRIORITY := 0);\n"
                 f"    PROGRAM instance0 WITH main_task : {self.name};\n  END_RESOURCE\nEND_CONFIGURATION\n")
 
