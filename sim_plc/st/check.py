@@ -10,7 +10,7 @@ constant expressions MatIEC folds and then refuses).
 from __future__ import annotations
 
 from sim_plc.st import ast as A
-from sim_plc.st.matiec_names import LIBRARY_VARIABLE_NAMES, RESERVED_WORDS
+from sim_plc.st.matiec_names import LIBRARY_POU_NAMES, LIBRARY_VARIABLE_NAMES, RESERVED_WORDS
 from sim_plc.st.stdfuncs import is_std_function
 from sim_plc.st.types import ELEMENTARY, FbT, PouInfo
 from sim_plc.st.check_body import Bodies
@@ -53,6 +53,10 @@ class _Checker(Declarations, Configuration, Bodies, Calls, Folding):
                     continue
                 if key in self.types or key in ELEMENTARY or is_std_function(key, ELEMENTARY):
                     self.err(pou.name_span, f"POU name {pou.name} clashes with a type or standard function")
+                    continue
+                if not builtin and key in LIBRARY_POU_NAMES:
+                    self.err(pou.name_span, f"a POU named {pou.name} is refused by MatIEC: OpenPLC's library "
+                                            f"declares a function or block {key}")
                     continue
                 self.pous[key] = PouInfo(pou.name, key, pou.kind, pou, builtin=builtin)
                 if pou.kind == "FUNCTION_BLOCK":

@@ -115,6 +115,40 @@ def test_pou_names_that_break_iec2c_are_the_librarys_variables(openplc, tmp_path
         assert f"names.st:1:16: a POU named {name} is refused by MatIEC" in str(exc.value)
 
 
+def _library_pou_names(lib_dir) -> set[str]:
+    names = set()
+    for f in lib_dir.glob("*.txt"):
+        text = re.sub(r"\(\*.*?\*\)", "", f.read_text(errors="replace"), flags=re.S)
+        names.update(n.upper() for n in re.findall(r"^\s*FUNCTION(?:_BLOCK)?\s+([A-Za-z_]\w*)", text, flags=re.M | re.I))
+    return names
+
+
+def test_pou_names_of_the_librarys_functions_and_blocks_are_refused_as_openplcs_build_refuses_them(openplc, tmp_path):
+    """A FUNCTION named like one of the library's gets past iec2c and fails in g++ (ABS_UINT__INT__INT
+    not declared); a block or program so named is an internal error of iec2c (symtable.cc)."""
+    from sim_plc.st.matiec_names import LIBRARY_POU_NAMES
+    assert _library_pou_names(openplc.st_lib) == LIBRARY_POU_NAMES
+
+    def function(name):
+        return (f"FUNCTION {name} : INT\n  VAR_INPUT a : INT; END_VAR\n  {name} := a;\nEND_FUNCTION\n"
+                f"PROGRAM prog0\n  VAR x AT %QW0 : INT; END_VAR\n  x := {name}(a := 3);\nEND_PROGRAM\n"
+                + CONFIG.format(prog="prog0"))
+    program = "PROGRAM abs_uint\n  VAR x AT %QW0 : INT; END_VAR\n  x := 3;\nEND_PROGRAM\n" + CONFIG.format(prog="abs_uint")
+    cases = [(function(n), "1:10", n) for n in ("ABS_UINT", "ADD", "GT_INT", "ULINT_TO_BCD", "MULTIME_UDINT",
+                                                 "MUX_DINT_LREAL", "WORD_BCD_TO_UDINT", "PID", "RAMP")]
+    for k, (src, at, name) in enumerate(cases + [(program, "1:9", "abs_uint")]):
+        with pytest.raises(cbuild.OpenPlcBuildError):
+            cbuild.openplc_build(openplc, src, tmp_path / str(k), "p.st")
+        with pytest.raises(StError) as exc:
+            check(parse_text(src, "f.st"))
+        assert (f"f.st:{at}: a POU named {name} is refused by MatIEC" in str(exc.value)
+                or f"f.st:{at}: POU name {name} clashes with a type or standard function" in str(exc.value)), exc.value
+    for name in ("ABS_UINT2", "WORD_TO_BCD"):                     # names beside them (the library has no WORD_TO_BCD)
+        ok = function(name)
+        cbuild.openplc_build(openplc, ok, tmp_path / name, "p.st")
+        check(parse_text(ok, "f.st"))
+
+
 def test_a_variable_named_like_a_block_is_refused_as_iec2c_does(openplc, tmp_path):
     src = "PROGRAM prog0\n  VAR x AT %QX0.0 : BOOL; END_VAR\n  VAR sr : SR; END_VAR\n  sr(S1 := TRUE);\n  x := sr.Q1;\nEND_PROGRAM\n" \
         + CONFIG.format(prog="prog0")
