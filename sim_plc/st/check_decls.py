@@ -159,10 +159,13 @@ class Declarations(CheckerState):
         t = self.resolve_type(d.type)
         if t is None:
             return
-        if isinstance(t, FbT) and (owner is None or owner.kind == "FUNCTION"):
-            if owner is not None:
-                self.err(d.span, f"a FUNCTION cannot hold a function block instance ({d.name} : {t.name})")
-                return
+        if isinstance(t, FbT) and owner is not None and owner.kind == "FUNCTION":
+            self.err(d.span, f"a FUNCTION cannot hold a function block instance ({d.name} : {t.name})")
+            return
+        if isinstance(t, FbT) and (owner is None or block.kind == "VAR_EXTERNAL"):
+            # iec2c refuses a standard block's instance there; one of the program's passes it and its C fails in g++
+            self.err(d.span, f"{'VAR_EXTERNAL' if owner else 'VAR_GLOBAL'} {d.name} : {t.name}: OpenPLC's build refuses "
+                             f"a function block instance as a global; declare the instance in the PROGRAM")
         addr = None
         if d.address:
             addr = self.check_address(d, d.address, t, block, owner)

@@ -149,6 +149,33 @@ def test_pou_names_of_the_librarys_functions_and_blocks_are_refused_as_openplcs_
         check(parse_text(ok, "f.st"))
 
 
+def _with_global(program: str, glob: str) -> str:
+    return program + ("CONFIGURATION Config0\n  VAR_GLOBAL " + glob + " END_VAR\n  RESOURCE Res0 ON PLC\n"
+                      "    TASK main_task(INTERVAL := T#10ms, PRIORITY := 0);\n"
+                      "    PROGRAM instance0 WITH main_task : prog0;\n  END_RESOURCE\nEND_CONFIGURATION\n")
+
+
+def test_a_function_block_instance_as_a_global_is_refused_as_openplcs_build_refuses_it(openplc, tmp_path):
+    """iec2c refuses a standard block's instance in VAR_GLOBAL / VAR_EXTERNAL; one of the program's
+    blocks passes iec2c and its C fails in g++ (__SET_EXTERNAL_FB); an INT global both accept."""
+    fb = "FUNCTION_BLOCK FB_A\n  VAR_INPUT a : INT; END_VAR\n  VAR_OUTPUT b : INT; END_VAR\n  b := a;\nEND_FUNCTION_BLOCK\n"
+    ton = _with_global("PROGRAM prog0\n  VAR_EXTERNAL gt : TON; END_VAR\n  VAR x AT %QX0.0 : BOOL; END_VAR\n"
+                       "  gt(IN := TRUE, PT := T#1s);\n  x := gt.Q;\nEND_PROGRAM\n", "gt : TON;")
+    unused = _with_global("PROGRAM prog0\n  VAR x AT %QX0.0 : BOOL; END_VAR\n  x := TRUE;\nEND_PROGRAM\n", "gt : TON;")
+    own = _with_global(fb + "PROGRAM prog0\n  VAR_EXTERNAL g : FB_A; END_VAR\n  VAR x AT %QW0 : INT; END_VAR\n"
+                       "  g(a := 3);\n  x := g.b;\nEND_PROGRAM\n", "g : FB_A;")
+    for k, (src, at) in enumerate([(ton, "2:16"), (unused, "6:14"), (own, "7:16")]):
+        with pytest.raises(cbuild.OpenPlcBuildError):
+            cbuild.openplc_build(openplc, src, tmp_path / str(k), "p.st")
+        with pytest.raises(StError) as exc:
+            check(parse_text(src, "g.st"))
+        assert f"g.st:{at}: VAR_" in str(exc.value) and "a function block instance as a global" in str(exc.value)
+    ok = _with_global("PROGRAM prog0\n  VAR_EXTERNAL g : INT; END_VAR\n  VAR x AT %QW0 : INT; END_VAR\n"
+                      "  g := g + 1;\n  x := g;\nEND_PROGRAM\n", "g : INT;")
+    cbuild.openplc_build(openplc, ok, tmp_path / "ok", "p.st")
+    check(parse_text(ok, "g.st"))
+
+
 def test_a_variable_named_like_a_block_is_refused_as_iec2c_does(openplc, tmp_path):
     src = "PROGRAM prog0\n  VAR x AT %QX0.0 : BOOL; END_VAR\n  VAR sr : SR; END_VAR\n  sr(S1 := TRUE);\n  x := sr.Q1;\nEND_PROGRAM\n" \
         + CONFIG.format(prog="prog0")
