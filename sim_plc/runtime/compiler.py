@@ -504,11 +504,26 @@ class _Gen:
         # the variable itself is not fixed
         bounds_fixed = (key not in assigned and step not in (None, 0) and key not in expr_names(s.end) and
                         invariant(s.end, assigned) and invariant(s.start, assigned))
+        rs, re_ = self.int_range(s.start), self.int_range(s.end)
+        # C steps the variable in its own type: past the type's end it wraps and the loop goes on, which
+        # a range cannot do; a loop that can only leave by EXIT or RETURN then runs as C's while does
+        may_wrap = bounds_fixed and not (isinstance(vt, Elem) and re_ is not None and
+                                         (re_[1] + step <= vt.hi if step > 0 else re_[0] + step >= vt.lo))
+        if may_wrap and (_exits(s.body) or has_return(s.body)):
+            bounds_fixed = False
         if bounds_fixed:
             lo_t, hi_t = self.new_tmp(), self.new_tmp()
             self.emit(ind, f"{lo_t} = {self.ex(s.start)}")
             self.emit(ind, f"{hi_t} = {self.ex(s.end)}")
-            rs, re_ = self.int_range(s.start), self.int_range(s.end)
+            if may_wrap:        # the last value plus the step leaves the type: C loops for ever
+                if step > 0:
+                    edge = vt.hi - step
+                    self.emit(ind, f"if {hi_t} > {edge} and {lo_t} <= {hi_t} and "
+                                   f"{lo_t} + ({hi_t} - {lo_t}) // {step} * {step} > {edge}: for_wraps()")
+                else:
+                    edge = vt.lo - step
+                    self.emit(ind, f"if {hi_t} < {edge} and {lo_t} >= {hi_t} and "
+                                   f"{lo_t} - ({lo_t} - {hi_t}) // {-step} * {-step} < {edge}: for_wraps()")
             if rs is not None and re_ is not None:
                 self.safe[key] = (rs[0], re_[1]) if step > 0 else (re_[0], rs[1])
             stop = f"{hi_t} + 1" if step > 0 else f"{hi_t} - 1"
@@ -549,6 +564,8 @@ class _Gen:
         values = range(ends[0], ends[1] + (1 if step > 0 else -1), step)
         if len(values) > UNROLL_TRIPS or len(values) * expanded_size(s.body) > UNROLL_STATEMENTS:
             return False
+        if values and wrap_value(values[-1] + step, vt) != values[-1] + step:
+            return False            # the variable wraps and C's loop goes on: not a fixed number of runs
         old_safe, old_known = self.safe.get(key), self.known.get(key)
         for k in values:
             # the body reads the variable as the constant k (a VAR_IN_OUT would count as assigning
@@ -1208,7 +1225,7 @@ def _compile(model: Model) -> Compiled:
         ns["_I2F"] = helpers.int16_to_real()
     for name in ("fold_add", "fold_mul", "idiv", "imod", "fdiv", "limit", "real_to_int", "real_to_uint", "trunc",
                  "time_to_int", "oob", "chk", "mux", "rol", "ror", "int_to_f32", "str_to_int", "str_to_float",
-                 "loop_limit"):
+                 "loop_limit", "for_wraps"):
         ns[name] = getattr(helpers, name)
     ns["time_to_real"] = _time_to_real          # a scan clock converts the same few intervals every scan
     code = compile(source, GEN_FILENAME, "exec")

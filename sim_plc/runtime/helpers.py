@@ -255,3 +255,8 @@ def str_to_float(s: str) -> float:
 
 def loop_limit():
     raise StRuntimeError("loop ran 1000000 iterations in one scan (watchdog): the scan never ends")
+
+
+def for_wraps():
+    raise StRuntimeError("FOR loop never ends: its variable wraps in its type before it passes the end "
+                         "(C goes on looping; the scan never ends)")

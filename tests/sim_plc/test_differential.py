@@ -730,3 +730,23 @@ def test_a_64_bit_integer_to_real_is_rounded_once(openplc):
                "lu": lambda rng: rng.choice(edges + [2**63 + 2**39 + 1, 2**64 - 2**39 - 1]),
                "lw": lambda rng: rng.choice(edges + [2**63 + 2**39 + 7])}
     assert_equal(run(openplc, p, 60, seed=21, domains=domains, p_change=0.5))
+
+
+def test_a_for_loop_whose_variable_cannot_pass_its_end_wraps_as_c_does(openplc):
+    """C's FOR runs while the variable is <= the end (>= for a negative step) and steps it in its own
+    type: a SINT to 127, or down to -128, wraps and goes on (here until an EXIT), a variable end
+    alike; a loop whose end plus step still fits ends as a range does."""
+    p = Prog("for_wrap")
+    a, e = p.inp("a", "SINT"), p.inp("e", "SINT")
+    p.locals += ["i : SINT;", "j : SINT;", "k : SINT;", "n : INT;", "m : INT;", "q : INT;"]
+    p.body += ["n := 0;", "FOR i := 120 TO 127 DO n := n + 1; IF n > 300 THEN EXIT; END_IF; END_FOR;"]
+    p.out("o_n", "INT", "n")
+    p.out("o_i", "SINT", "i")
+    p.body += ["m := 0;", f"FOR j := -125 TO {e} BY -1 DO m := m + 1; IF m > 40 THEN EXIT; END_IF; END_FOR;"]
+    p.out("o_m", "INT", "m")
+    p.out("o_j", "SINT", "j")
+    p.body += ["q := 0;", f"FOR k := {a} TO 125 BY 3 DO q := q + 1; IF q > 200 THEN EXIT; END_IF; END_FOR;"]
+    p.out("o_q", "INT", "q")
+    p.out("o_k", "SINT", "k")
+    domains = {"a": lambda rng: rng.randint(100, 127), "e": lambda rng: rng.choice([-128, -127, -126, -124])}
+    assert_equal(run(openplc, p, 30, seed=23, domains=domains, p_change=0.5))

@@ -432,6 +432,23 @@ def test_runaway_loop_faults_instead_of_hanging():
     assert plc.fault.line in (5, 6)
 
 
+def test_a_for_loop_whose_variable_wraps_before_its_end_faults_instead_of_hanging():
+    """C steps a SINT past 127 to -128 and goes on: without an EXIT the scan never ends. A loop whose
+    last value plus the step still fits ends (1 TO 126 BY 3 stops at 127), one end further does not."""
+    plc = prog("FOR i := 120 TO 127 DO\n  n := n + 1;\nEND_FOR;", "i : SINT; n : DINT;")
+    plc.scan()
+    assert plc.fault is not None and "FOR loop never ends" in plc.fault.message and plc.fault.line == 6
+    plc = prog("FOR i := 1 TO e DO\n  n := n + 1;\nEND_FOR;", "i : SINT; e : SINT := 124; n : DINT;")
+    plc.scan()
+    assert plc.fault is None and plc.get("instance0.n") == 124 and plc.get("instance0.i") == 125
+    plc = prog("FOR i := 1 TO e BY 3 DO\n  n := n + 1;\nEND_FOR;", "i : SINT; e : SINT := 126; n : DINT;")
+    plc.scan()
+    assert plc.fault is None and plc.get("instance0.n") == 42 and plc.get("instance0.i") == 127
+    plc = prog("FOR i := 0 TO e BY 3 DO\n  n := n + 1;\nEND_FOR;", "i : SINT; e : SINT := 126; n : DINT;")
+    plc.scan()
+    assert plc.fault is not None and "FOR loop never ends" in plc.fault.message
+
+
 def test_advance_carries_the_remainder_of_steps_shorter_than_a_tick():
     plc = SoftPLC.from_source("PROGRAM counter VAR n : DINT; END_VAR n := n + 1; END_PROGRAM")
     for _ in range(40):                      # 40 steps of 25 ms on a 10 ms task = 1 s
