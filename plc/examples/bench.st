@@ -63,7 +63,7 @@ FUNCTION_BLOCK Totalizer
   END_IF;
 END_FUNCTION_BLOCK
 
-FUNCTION_BLOCK Ramp
+FUNCTION_BLOCK FB_Ramp
   VAR_INPUT target : REAL; step_size : REAL := 0.5; END_VAR
   VAR_OUTPUT out : REAL; END_VAR
   IF out < target - step_size THEN
@@ -93,7 +93,7 @@ PROGRAM Bench
     sec0 : Section; sec1 : Section; sec2 : Section; sec3 : Section; sec4 : Section; sec5 : Section;
     guard : PressureGuard;
     tot : Totalizer;
-    rate_ramp : Ramp;
+    rate_ramp : FB_Ramp;
     mode_edge : R_TRIG;
     watchdog : TON;
     auto_mode : BOOL;

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -32,6 +33,15 @@ def test_sprayer_program_passes_openplcs_whole_build(openplc, tmp_path, capsys):
     prog = cbuild.openplc_build(openplc, text, tmp_path / "c", "sprayer.st")
     assert (prog.dir / "Res0.o").stat().st_size > 0 and (prog.dir / "Config0.o").stat().st_size > 0
     assert len(prog.located) == len(load().entries)       # every variable of the exchange map, no other
+
+
+@pytest.mark.parametrize("example", ["demo.st", "bench.st"])
+def test_the_example_programs_pass_openplcs_whole_build(openplc, tmp_path, example):
+    """The examples are for OpenPLC too: bench.st's FUNCTION_BLOCK Ramp was an internal error of
+    iec2c (the library declares RAMP) until the checker refused it."""
+    path = Path(__file__).resolve().parents[2] / "plc" / "examples" / example
+    prog = cbuild.openplc_build(openplc, path.read_text(), tmp_path, example)
+    assert (prog.dir / "Res0.o").stat().st_size > 0
 
 
 ARRAY_OF_ARRAY = """TYPE
