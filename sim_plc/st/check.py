@@ -54,10 +54,9 @@ class _Checker(Declarations, Configuration, Bodies, Calls, Folding):
                 if key in self.types or key in ELEMENTARY or is_std_function(key, ELEMENTARY):
                     self.err(pou.name_span, f"POU name {pou.name} clashes with a type or standard function")
                     continue
-                if not builtin and key in LIBRARY_POU_NAMES:
+                if not builtin and key in LIBRARY_POU_NAMES:    # still declared: its uses add no errors
                     self.err(pou.name_span, f"a POU named {pou.name} is refused by MatIEC: OpenPLC's library "
                                             f"declares a function or block {key}")
-                    continue
                 self.pous[key] = PouInfo(pou.name, key, pou.kind, pou, builtin=builtin)
                 if pou.kind == "FUNCTION_BLOCK":
                     self.types[key] = FbT(pou.name)

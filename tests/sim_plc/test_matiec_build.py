@@ -153,6 +153,7 @@ def test_pou_names_of_the_librarys_functions_and_blocks_are_refused_as_openplcs_
             check(parse_text(src, "f.st"))
         assert (f"f.st:{at}: a POU named {name} is refused by MatIEC" in str(exc.value)
                 or f"f.st:{at}: POU name {name} clashes with a type or standard function" in str(exc.value)), exc.value
+        assert len(exc.value.errors) == 1, exc.value        # its calls add no 'undeclared' errors
     for name in ("ABS_UINT2", "WORD_TO_BCD"):                     # names beside them (the library has no WORD_TO_BCD)
         ok = function(name)
         cbuild.openplc_build(openplc, ok, tmp_path / name, "p.st")
