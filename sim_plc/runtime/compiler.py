@@ -242,7 +242,9 @@ class _Gen:
             args = ", ".join(f"v_{v.key}={self.init_code(v.type, v.init, info.vars) if isinstance(v.type, (Elem, EnumT)) else 'None'}"
                              for v in inputs)
             self.emit(0, f"def F_{info.key}({args}):")
-            for k in sorted(_written_roots(info.pou.body)):
+            written: set[str] = set()
+            collect_names(info.pou.body, set(), written, parts=True)
+            for k in sorted(written):
                 v = info.vars.get(k)
                 if v is not None and v.section == "VAR_INPUT" and not isinstance(v.type, (Elem, EnumT)):
                     # C passes a STRUCT input by value: the function writes its own copy, not the caller's
@@ -1094,56 +1096,6 @@ def _int_table() -> list:
 _INT_CODE = re.compile(r"-?[0-9]+")
 _CONST_CODE = re.compile(r"-?[0-9]+|_K[0-9]+|True|False")      # code of a constant: an integer, a REAL's name, a BOOL
 _PLAIN = re.compile(r"[A-Za-z_][A-Za-z_0-9.]*|-?[0-9.]+(e-?[0-9]+)?")
-
-
-def _written_roots(stmts: list[A.Stmt]) -> set[str]:
-    """The variables (upper case) a body writes into, whole or in part (x, x.f, x[i]), by := or a call."""
-    out: set[str] = set()
-
-    def root(e: A.Expr) -> None:
-        while isinstance(e, (A.Member, A.Index)):
-            e = e.obj
-        if isinstance(e, A.Name):
-            out.add(e.name.upper())
-
-    def call(c: A.Call) -> None:
-        pou = c.sym.pou if isinstance(c.sym, Callee) else None
-        for a in c.args:
-            p = pou.vars.get(a.name.upper()) if pou is not None and a.name else None
-            if a.output or p is not None and p.section == "VAR_IN_OUT":
-                root(a.value)
-
-    def walk(e: A.Expr) -> None:
-        if isinstance(e, A.Call):
-            call(e)
-            for a in e.args:
-                walk(a.value)
-        elif isinstance(e, A.Binary):
-            walk(e.left)
-            walk(e.right)
-        elif isinstance(e, A.Unary):
-            walk(e.operand)
-
-    def body(ss: list[A.Stmt] | None) -> None:
-        for s in ss or []:
-            if isinstance(s, A.Assign):
-                root(s.target)
-                walk(s.value)
-            elif isinstance(s, A.CallStmt):
-                call(s.call)
-            elif isinstance(s, A.If):
-                for c, b in s.branches:
-                    walk(c)
-                    body(b)
-                body(s.else_body)
-            elif isinstance(s, A.Case):
-                for cl in s.clauses:
-                    body(cl.body)
-                body(s.else_body)
-            elif isinstance(s, (A.For, A.While, A.Repeat)):
-                body(s.body)
-    body(stmts)
-    return out
 
 
 def _plain(code: str) -> bool:

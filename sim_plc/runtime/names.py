@@ -47,7 +47,8 @@ def invariant(e: A.Expr, assigned: set[str]) -> bool:
     return False
 
 
-def _collect_expr(e, used: set, assigned: set, write: bool = False) -> None:
+def _collect_expr(e, used: set, assigned: set, write: bool = False, parts: bool = False) -> None:
+    """parts: a write into part of a variable (x.f, x[i]) counts as writing x."""
     if e is None:
         return
     if isinstance(e, A.Name):
@@ -55,16 +56,16 @@ def _collect_expr(e, used: set, assigned: set, write: bool = False) -> None:
         if write:
             assigned.add(e.name.upper())
     elif isinstance(e, A.Member):
-        _collect_expr(e.obj, used, assigned)
+        _collect_expr(e.obj, used, assigned, write and parts, parts)
     elif isinstance(e, A.Index):
-        _collect_expr(e.obj, used, assigned)
+        _collect_expr(e.obj, used, assigned, write and parts, parts)
         for i in e.indices:
-            _collect_expr(i, used, assigned)
+            _collect_expr(i, used, assigned, parts=parts)
     elif isinstance(e, A.Unary):
-        _collect_expr(e.operand, used, assigned)
+        _collect_expr(e.operand, used, assigned, parts=parts)
     elif isinstance(e, A.Binary):
-        _collect_expr(e.left, used, assigned)
-        _collect_expr(e.right, used, assigned)
+        _collect_expr(e.left, used, assigned, parts=parts)
+        _collect_expr(e.right, used, assigned, parts=parts)
     elif isinstance(e, A.Call):
         used.add(e.name.upper())
         callee = e.sym
@@ -73,7 +74,7 @@ def _collect_expr(e, used: set, assigned: set, write: bool = False) -> None:
             if isinstance(callee, Callee) and callee.pou is not None and a.name:
                 p = callee.pou.vars.get(a.name.upper())
                 write_arg = write_arg or (p is not None and p.section == "VAR_IN_OUT")
-            _collect_expr(a.value, used, assigned, write_arg)
+            _collect_expr(a.value, used, assigned, write_arg, parts)
 
 
 def expr_names(e: A.Expr) -> set[str]:
@@ -83,10 +84,11 @@ def expr_names(e: A.Expr) -> set[str]:
     return used
 
 
-def collect_names(stmts, used: set, assigned: set) -> None:
-    """Upper-case names read (used) and written (assigned) by statements, including call outputs."""
+def collect_names(stmts, used: set, assigned: set, parts: bool = False) -> None:
+    """Upper-case names read (used) and written (assigned) by statements, including call outputs;
+    parts: a write into part of a variable (x.f, x[i]) counts as writing x."""
     def expr(e, write=False):
-        _collect_expr(e, used, assigned, write)
+        _collect_expr(e, used, assigned, write, parts)
 
     for s in stmts:
         if isinstance(s, A.Assign):
@@ -97,8 +99,8 @@ def collect_names(stmts, used: set, assigned: set) -> None:
         elif isinstance(s, A.If):
             for c, b in s.branches:
                 expr(c)
-                collect_names(b, used, assigned)
-            collect_names(s.else_body or [], used, assigned)
+                collect_names(b, used, assigned, parts)
+            collect_names(s.else_body or [], used, assigned, parts)
         elif isinstance(s, A.Case):
             expr(s.subject)
             for cl in s.clauses:
@@ -108,21 +110,21 @@ def collect_names(stmts, used: set, assigned: set) -> None:
                         expr(lab.high)
                     else:
                         expr(lab)
-                collect_names(cl.body, used, assigned)
-            collect_names(s.else_body or [], used, assigned)
+                collect_names(cl.body, used, assigned, parts)
+            collect_names(s.else_body or [], used, assigned, parts)
         elif isinstance(s, A.For):
             used.add(s.var.upper())
             assigned.add(s.var.upper())
             expr(s.start)
             expr(s.end)
             expr(s.step)
-            collect_names(s.body, used, assigned)
+            collect_names(s.body, used, assigned, parts)
         elif isinstance(s, A.While):
             expr(s.cond)
-            collect_names(s.body, used, assigned)
+            collect_names(s.body, used, assigned, parts)
         elif isinstance(s, A.Repeat):
             expr(s.cond)
-            collect_names(s.body, used, assigned)
+            collect_names(s.body, used, assigned, parts)
 
 
 LOOP_WEIGHT = 8     # a reference inside a loop counts as this many
