@@ -101,10 +101,14 @@ def test_check_openplc_command_runs_openplcs_build(openplc, capsys):
     assert "OpenPLC build: ok" in capsys.readouterr().out
 
 
+def _library_texts(lib_dir) -> list[str]:
+    """OpenPLC's library files as iec2c reads them before the program, comments removed."""
+    return [re.sub(r"\(\*.*?\*\)", "", f.read_text(errors="replace"), flags=re.S) for f in lib_dir.glob("*.txt")]
+
+
 def _library_variable_names(lib_dir) -> set[str]:
     names = set()
-    for f in lib_dir.glob("*.txt"):
-        text = re.sub(r"\(\*.*?\*\)", "", f.read_text(errors="replace"), flags=re.S)
+    for text in _library_texts(lib_dir):
         for block in re.findall(r"\bVAR(?:_INPUT|_OUTPUT|_IN_OUT|_TEMP|_EXTERNAL)?\b(?:\s+CONSTANT|\s+RETAIN)?"
                                 r"(.*?)END_VAR", text, flags=re.S | re.I):
             for m in re.finditer(r"([A-Za-z_]\w*(?:\s*,\s*[A-Za-z_]\w*)*)\s*(?:AT\s+\S+\s*)?:(?!=)", block):
@@ -126,11 +130,8 @@ def test_pou_names_that_break_iec2c_are_the_librarys_variables(openplc, tmp_path
 
 
 def _library_pou_names(lib_dir) -> set[str]:
-    names = set()
-    for f in lib_dir.glob("*.txt"):
-        text = re.sub(r"\(\*.*?\*\)", "", f.read_text(errors="replace"), flags=re.S)
-        names.update(n.upper() for n in re.findall(r"^\s*FUNCTION(?:_BLOCK)?\s+([A-Za-z_]\w*)", text, flags=re.M | re.I))
-    return names
+    return {n.upper() for text in _library_texts(lib_dir)
+            for n in re.findall(r"^\s*FUNCTION(?:_BLOCK)?\s+([A-Za-z_]\w*)", text, flags=re.M | re.I)}
 
 
 def test_pou_names_of_the_librarys_functions_and_blocks_are_refused_as_openplcs_build_refuses_them(openplc, tmp_path):
