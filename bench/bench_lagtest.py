@@ -3,7 +3,7 @@ sprayer program with a 1 ms PLC task, plant stepped every scan, on either engine
 one or more processes.
 
     .venv/bin/python bench/bench_lagtest.py [--task-ms 1] [--replications 35] [--compensate]
-        [--engine python|matiec] [--workers N]
+        [--engine python|matiec|numba] [--workers N]
 
 Prints wall time, simulated time, the simulated-time / real-time ratio and the cost of one
 scan (PLC + plant + rig). The MatIEC engine needs OPENPLC_SOURCE.
@@ -18,7 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sim_plc.lab.protocol import LagProtocol  # noqa: E402
-from sim_plc.lab.rig import PlcSpec  # noqa: E402
+from sim_plc.lab.rig import ENGINES, PlcSpec  # noqa: E402
 from sim_plc.lab.run import lag_series  # noqa: E402
 from sim_plc.plant.params import PlantParams  # noqa: E402
 
@@ -28,7 +28,7 @@ def main() -> None:
     ap.add_argument("--task-ms", type=float, default=1.0, help="PLC task interval (default 1 ms)")
     ap.add_argument("--replications", type=int, default=35)
     ap.add_argument("--compensate", action="store_true", help="with look-ahead compensation on")
-    ap.add_argument("--engine", choices=("python", "matiec"), default="python")
+    ap.add_argument("--engine", choices=ENGINES, default="python")
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args()
 

@@ -1,7 +1,9 @@
 """The sprayer program itself in the soft PLC: microseconds per scan in each
-mode, with the inputs moving (canopy coming and going, LiDAR data changing);
+mode, with the inputs moving (canopy coming and going, LiDAR data changing),
+on the python engine and on the numba engine (the same generated code
+compiled by numba, driven scan by scan from Python as the lab drives it);
 where OPENPLC_SOURCE is set, the same program and inputs as MatIEC compiles
-it for OpenPLC (-O0, the reference engine) beside it, in the same run.
+it for OpenPLC (-O0, the reference engine) beside them, in the same run.
 
     .venv/bin/python bench/bench_sprayer_program.py [--scans N]
 """
@@ -40,8 +42,11 @@ def moving(k: int) -> list[tuple[str, object]]:
     return out
 
 
-def measure(mode: int, source: int, scans: int, repeats: int) -> tuple[float, float]:
+def measure(mode: int, source: int, scans: int, repeats: int, engine: str = "python") -> tuple[float, float]:
     plc = load_sprayer()
+    if engine == "numba":
+        from sim_plc.runtime.jit import NumbaPLC
+        plc = NumbaPLC(plc)
     addr = {v.path.split(".", 1)[1]: v.address for v in plc.located()}
     for name, value in inputs(mode, source):
         plc.set(addr[name], value)
@@ -87,6 +92,8 @@ def main() -> int:
     from sim_plc.matiec import toolchain
     reason = toolchain.unavailable_reason()
     tc = None if reason else toolchain.ensure()
+    from sim_plc.runtime.jit import available
+    numba_reason = available()
     if tc is not None:
         from sprayer.plcbuild.build import load_sources
         from sprayer.plcbuild.openplc import program_file
@@ -94,14 +101,19 @@ def main() -> int:
         addr = {v.path.split(".", 1)[1]: v.address for v in load_sprayer().located()}
     for label, mode, source in (("conventional", 1, 1), ("sensor, optical", 2, 1), ("sensor, LiDAR", 2, 0)):
         med, best = measure(mode, source, args.scans, args.repeats)
-        line = (f"{label:16s} soft PLC us/scan: median {med * 1e6:6.1f}, best {best * 1e6:6.1f}  "
+        line = (f"{label:16s} python engine us/scan: median {med * 1e6:6.1f}, best {best * 1e6:6.1f}  "
                 f"({0.010 / med:5.0f}x real time at the 10 ms task)")
+        if numba_reason is None:
+            nmed, nbest = measure(mode, source, args.scans, args.repeats, "numba")
+            line += f" | numba engine: median {nmed * 1e6:5.2f}, best {nbest * 1e6:5.2f} ({med / nmed:4.1f}x faster)"
         if tc is not None:
             cmed, cbest = measure_matiec(tc, text, addr, mode, source, args.scans, args.repeats)
             line += f" | MatIEC C (-O0): median {cmed * 1e6:5.2f}, best {cbest * 1e6:5.2f} ({med / cmed:4.0f}x faster)"
         print(line)
     if tc is None:
         print(f"MatIEC C: not measured ({reason})")
+    if numba_reason is not None:
+        print(f"numba engine: not measured ({numba_reason})")
     return 0
 
 

@@ -1,7 +1,7 @@
 """Lab sweep speed: `sprayer lagtest --sweep`'s grid (valve delays given to the compensation,
 look-ahead, speed, task interval; default 162 points) with N passes per point.
 
-    .venv/bin/python bench/bench_sweep.py [--engine matiec|python] [--workers N] [--replications 6]
+    .venv/bin/python bench/bench_sweep.py [--engine matiec|python|numba] [--workers N] [--replications 6]
 
 Prints the points, passes, wall time and passes per second; the MatIEC engine needs OPENPLC_SOURCE.
 """
@@ -16,13 +16,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sim_plc.lab.parallel import default_workers  # noqa: E402
-from sim_plc.lab.rig import PlcSpec  # noqa: E402
+from sim_plc.lab.rig import ENGINES, PlcSpec  # noqa: E402
 from sim_plc.lab.sweep import SweepGrid, best_point, run_sweep  # noqa: E402
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--engine", choices=("python", "matiec"), default="matiec")
+    ap.add_argument("--engine", choices=ENGINES, default="matiec")
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--replications", type=int, default=6)
     ap.add_argument("--out", type=Path, help="where sweep.csv / sweep_lag.png go (default: a temporary directory)")

@@ -918,6 +918,8 @@ class Gen:
         ins = []
         for t in ("BOOL", "BOOL", "BOOL", "INT", "INT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL", "LREAL",
                   "SINT", "USINT", "BYTE", "LINT", "ULINT", "DWORD", "LWORD"):
+            if isinstance(self.rng, _Without) and t in self.rng.without:
+                continue
             ins.append(Var(p.inp(self.fresh("x"), t), t, writable=False))
         local = [Var(self.fresh("v"), t, init=self.maybe_init(t)) for t in
                  (self.any_type() for _ in range(self.rng.randint(3, 7)))]
@@ -967,8 +969,22 @@ def expand(ns: tuple[int, ...]) -> list[tuple[int, ...]]:
     return out
 
 
-def generate(seed: int) -> RandomProgram:
-    g = Gen(random.Random(seed))
+class _Without(random.Random):
+    """A Random whose choice never picks the named types (for an engine that holds no ULINT, say):
+    they leave every pool of type names (and so the standard blocks of those types) they are in."""
+
+    def __init__(self, seed: int, without: frozenset[str]):
+        super().__init__(seed)
+        self.without = without
+
+    def choice(self, seq):
+        kept = [x for x in seq if not (isinstance(x, str) and x in self.without)]
+        return super().choice(kept if kept else seq)
+
+
+def generate(seed: int, without: tuple[str, ...] = ()) -> RandomProgram:
+    """without: elementary types the program must not use (the numba engine's test: ULINT, LWORD)."""
+    g = Gen(_Without(seed, frozenset(without)) if without else random.Random(seed))
     parts = [g.gen_types()]
     g.gen_globals()
     for _ in range(g.rng.randint(0, 2)):

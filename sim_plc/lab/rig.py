@@ -24,7 +24,7 @@ MAX_RUN_ON_S = 5.0  # a pass waits at most this long after the course for the sp
 REPORT_MARGIN_M = 0.2  # past the last sensor report moved to the nozzles, before a pass may end
 
 
-ENGINES = ("python", "matiec")
+ENGINES = ("python", "matiec", "numba")
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,8 @@ class PlcSpec:
     each worker of a process pool loads its own PLC from it.
 
     engine "python" is the soft PLC; "matiec" the program as MatIEC compiles it for OpenPLC
-    (needs OPENPLC_SOURCE and st_text, the program as one file in OpenPLC's order)."""
+    (needs OPENPLC_SOURCE and st_text, the program as one file in OpenPLC's order); "numba" the
+    soft PLC's own code compiled by numba (needs numba)."""
     engine: str = "python"
     task_ms: float | None = None
     st_text: str | None = None
@@ -50,6 +51,12 @@ class PlcSpec:
         task_ms = None if self.task_ms is None else int(self.task_ms)
         if self.engine == "python":
             return load_sprayer(task_ms)
+        if self.engine == "numba":
+            from sim_plc.runtime import jit
+            reason = jit.available()
+            if reason:
+                raise ParamError(f"engine numba: {reason}")
+            return jit.NumbaPLC(load_sprayer(task_ms))
         from sim_plc.matiec import toolchain
         from sim_plc.matiec.engine import MatiecPLC
         reason = toolchain.unavailable_reason()

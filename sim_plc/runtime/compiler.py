@@ -68,8 +68,11 @@ def folded_code(v: Any, real_constant: Callable[[float], str]) -> str | None:
 
 
 class _Gen:
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, jit: bool = False):
         self.model = model
+        # jit: code for numba (jit.py): instances are numpy records, every body takes the root
+        # record R (the globals R.G, the clock R.NOW); no locals cache, no try (a fault replays)
+        self.jit = jit
         self.lines: list[str] = []
         self.spans: list[A.Span | None] = []
         self.span: A.Span | None = None
@@ -85,6 +88,7 @@ class _Gen:
         self.const_values: dict[str, object] = {"_F32_1": np.float32(1.0), "_I2F": _int_table()}
         self.folder = Folder(self.const_values)
         self.ex_depth = 0                   # expressions being written inside one another
+        self.target = False                 # the expression being written is assigned to
 
     # ------------------------------------------------------------ output
     def emit(self, ind: int, text: str) -> None:
@@ -153,11 +157,16 @@ class _Gen:
         if isinstance(v, np.float32):
             return self.const_name(float(v), "f32")
         if isinstance(v, float):
-            return repr(v) if math.isfinite(v) else f"float('{v}')"
+            if math.isfinite(v):
+                return repr(v)
+            return ("np.nan" if v != v else "np.inf" if v > 0 else "(-np.inf)") if self.jit else f"float('{v}')"
         return repr(v)
 
     def init_code(self, t, init, scope: dict) -> str:
         """Python expression creating a fresh value of type t with its initial value."""
+        if self.jit and isinstance(t, (FbT, StructT, ArrayT)):
+            return self.fail(init.span if init is not None else self.span,
+                             f"the numba engine holds no {t.name} as a FUNCTION's variable or VAR_TEMP: use the python engine")
         if isinstance(t, FbT):
             return f"C_{t.pou.key}()"
         if isinstance(t, StructT):
@@ -241,7 +250,7 @@ class _Gen:
             inputs = info.params("VAR_INPUT")
             args = ", ".join(f"v_{v.key}={self.init_code(v.type, v.init, info.vars) if isinstance(v.type, (Elem, EnumT)) else 'None'}"
                              for v in inputs)
-            self.emit(0, f"def F_{info.key}({args}):")
+            self.emit(0, f"def F_{info.key}({'R, ' if self.jit else ''}{args}):")
             written: set[str] = set()
             collect_names(info.pou.body, set(), written, parts=True)
             for k in sorted(written):
@@ -258,7 +267,7 @@ class _Gen:
             self.emit(1, f"return v_{info.key}")
             self.emit(0, "")
             return
-        self.emit(0, f"def B_{info.key}(self):")
+        self.emit(0, f"def B_{info.key}(self{', R' if self.jit else ''}):")
         loads, stores = [], []
         refs = count_refs(info.pou.body)
         self.local = set()
@@ -270,7 +279,7 @@ class _Gen:
                 self.local.add(k)
                 loads.append(f"v_{k} = {self.init_code(v.type, v.init, info.vars)}")
                 continue
-            if refs[k] < LOCAL_REFS:
+            if refs[k] < LOCAL_REFS or self.jit:
                 continue                # named once or twice: the attribute is cheaper than a local
             self.local.add(k)
             loads.append(f"v_{k} = self.{k}")
@@ -360,7 +369,12 @@ class _Gen:
             if k in given or (k in assigned and isinstance(v.type, (Elem, EnumT))):
                 stores.append(f"{alias}.{k} = {self.prefix}{k}")
         self.ret_break = has_return(body)
-        if stores:
+        if stores and self.jit:         # no try in numba: a fault replays the scan in the python engine
+            self.inline_body(body, ind)
+            self.span = pou.pou.span
+            for line in stores:
+                self.emit(ind, line)
+        elif stores:
             self.emit(ind, "try:")
             self.inline_body(body, ind + 1)
             self.span = pou.pou.span
@@ -413,7 +427,7 @@ class _Gen:
         self.span = s.span
         if isinstance(s, A.Assign):
             t = s.target.rtype
-            self.assign(t, self.ex(s.target), self.store(s.value, t), ind)
+            self.assign(t, self.lvalue(s.target), self.store(s.value, t), ind)
         elif isinstance(s, A.CallStmt):
             self.call_stmt(s.call, ind)
         elif isinstance(s, A.If):
@@ -490,8 +504,32 @@ class _Gen:
             for f in t.fields.values():
                 k = f.name.upper()
                 self.emit(ind, f"{d}.{k} = {sv}.{k}")
+        elif self.jit:
+            self.copy_out(t, dst, src, ind)
         else:
             self.emit(ind, f"_copyinto({dst}, {src})")
+
+    def copy_out(self, t, dst: str, src: str, ind: int) -> None:
+        """dst := src for numba, written out: a record field is not assigned a whole record."""
+        if isinstance(t, ArrayT) and not isinstance(t.elem, (ArrayT, StructT, FbT)):
+            self.emit(ind, f"{dst}[:] = {src}")
+        elif isinstance(t, ArrayT):
+            at = ""
+            for lo, hi in t.dims:
+                i = self.new_tmp()
+                self.emit(ind, f"for {i} in range({hi - lo + 1}):")
+                at += f"[{i}]"
+                ind += 1
+            self.copy_out(t.elem, f"{dst}{at}", f"{src}{at}", ind)
+        else:
+            d, sv = self.new_tmp(), self.new_tmp()
+            self.emit(ind, f"{d} = {dst}; {sv} = {src}")
+            for f in t.fields.values():
+                k = f.name.upper()
+                if isinstance(f.type, (ArrayT, StructT)):
+                    self.copy_out(f.type, f"{d}.{k}", f"{sv}.{k}", ind)
+                else:
+                    self.emit(ind, f"{d}.{k} = {sv}.{k}")
 
     def for_stmt(self, s: A.For, ind: int) -> None:
         key = s.var.upper()
@@ -626,12 +664,12 @@ class _Gen:
         for a in args:
             p = pou.vars[a.name.upper()]
             if p.section == "VAR_OUTPUT":
-                post.append((self.ex(a.value), p.key))
+                post.append((self.lvalue(a.value), p.key))
             elif p.section == "VAR_IN_OUT":
                 # MatIEC's C copies an in-out in before the call and back after it, in its place
                 # among the outputs (declaration order): by value, an ARRAY or STRUCT too
                 self.assign(p.type, f"{inst}.{p.key}", self.ex(a.value), ind)
-                post.append((self.ex(a.value), p.key))
+                post.append((self.lvalue(a.value), p.key))
             elif inline and not reads_self and isinstance(p.type, (Elem, EnumT)):
                 given[p.key] = self.store(a.value, p.type)
             else:       # an ARRAY or STRUCT input is copied in: the instance must not share the caller's
@@ -640,13 +678,15 @@ class _Gen:
         if inline:
             local = self.inline_call(pou, inst, ind, given)
         else:
-            self.emit(ind, f"B_{pou.key}({inst})")
+            self.emit(ind, f"B_{pou.key}({inst}{', R' if self.jit else ''})")
         for target, key in post:
             self.assign(pou.vars[key].type, target, local.get(key) or f"{inst}.{key}", ind)
 
     # ------------------------------------------------------------ expressions
     def wrap(self, code: str, t) -> str:
         if isinstance(t, Elem) and t.category in ("INT", "BIT") and t is not ANY_INT:
+            if self.jit and t.bits == 64 and t.signed:
+                return code             # numba's int64 wraps as LINT does (jit.py holds no ULINT / LWORD)
             m = (1 << t.bits) - 1
             if t.signed:
                 h = 1 << (t.bits - 1)
@@ -731,9 +771,9 @@ class _Gen:
         if v is not None and v.section != "VAR_EXTERNAL":
             return f"{self.prefix}{key}" if self.is_function or key in self.local else f"{self.self_code}.{key}"
         if key in self.model.globals:
-            return f"G.{key}"
+            return f"R.G.{key}" if self.jit else f"G.{key}"
         if key == "__CURRENT_TIME":
-            return "NOW"
+            return "R.NOW" if self.jit else "NOW"
         return self.fail(span, f"cannot compile reference to {key}")
 
     def literal(self, e: A.Literal) -> str:
@@ -803,6 +843,14 @@ class _Gen:
         finally:
             self.truth = False
 
+    def lvalue(self, e: A.Expr) -> str:
+        """The code of a variable assigned to (numba reads an element of a BOOL array as a test)."""
+        self.target = True
+        try:
+            return self.ex(e)
+        finally:
+            self.target = False
+
     def ex(self, e: A.Expr) -> str:
         truth = self.truth
         if not truth and _real_test(e):
@@ -836,7 +884,7 @@ class _Gen:
                 return f"({self.const_name(left, 'f32')} {e.op} {self.ex(e.right)})"
             if right is not None and left is None and not self.in_double(e.left):
                 return f"({self.ex(e.left)} {e.op} {self.const_name(right, 'f32')})"
-            return f"(_F32_1 * {self.exd(e)})"
+            return self.to_f32(self.exd(e))
         if isinstance(e, A.Name):
             if isinstance(e.sym, EnumT):
                 return str(e.sym.index(e.name))
@@ -848,9 +896,13 @@ class _Gen:
             return f"{self.ex(e.obj)}.{e.member.upper()}"
         if isinstance(e, A.Index):
             t: ArrayT = e.obj.rtype
+            target, self.target = self.target, False
             code = self.ex(e.obj)
             for i, (lo, hi) in zip(e.indices, t.dims):
                 code += f"[{self.index_code(i, lo, hi)}]"
+            self.target = target
+            if self.jit and not target and t.elem is ELEMENTARY["BOOL"]:
+                return f"({code} != 0)"     # numba's records hold no bool array: uint8 there (jit.py)
             return code
         if isinstance(e, A.Unary):
             o = self.ex(e.operand)
@@ -941,7 +993,7 @@ class _Gen:
             self.libm.add((f"_EXPT_{bits}", "EXPT", bits))
             return f"_EXPT_{bits}({a}, {b})"
         if op == "MOD":
-            if b.isdigit() and int(b) > 0:
+            if b.isdigit() and int(b) > 0 and not self.jit:    # numba takes no := (imod is inlined there)
                 t = self.new_tmp()
                 return f"({t} % {b} if ({t} := {a}) >= 0 else -(-{t} % {b}))"
             return f"imod({a}, {b})"
@@ -970,8 +1022,8 @@ class _Gen:
             inputs = pou.params("VAR_INPUT")
             if all(v.key in given or isinstance(v.type, (Elem, EnumT)) for v in inputs):
                 args = [given.get(v.key) or self.init_code(v.type, v.init, pou.vars) for v in inputs]
-                return f"F_{pou.key}({', '.join(args)})"
-            return f"F_{pou.key}({', '.join(f'v_{k}={c}' for k, c in given.items())})"
+                return f"F_{pou.key}({', '.join((['R'] if self.jit else []) + args)})"
+            return f"F_{pou.key}({', '.join((['R'] if self.jit else []) + [f'v_{k}={c}' for k, c in given.items()])})"
         key = callee.name
         vals = [a.value for a in e.args]
         codes = [self.arg(v) for v in vals]
@@ -979,6 +1031,8 @@ class _Gen:
         at = vals[0].rtype if vals else None
         if key == "ABS" and isinstance(t, Elem) and t.category == "REAL":
             x = self.new_tmp()          # as C's op < 0 ? -op : op: -0.0 and a NaN keep their sign
+            if self.jit:
+                return f"cabs({codes[0]})"
             return f"(-{x} if ({x} := {codes[0]}) < 0 else {x})"
         if key == "ABS":            # C's ABS returns its type: ABS(INT#-32768) is -32768 again
             wrapped = isinstance(t, Elem) and t.category == "INT" and t.signed and t is not ANY_INT
@@ -999,7 +1053,7 @@ class _Gen:
             mn, x, mx = codes
             if _plain(x):
                 return f"(({x} if {x} < {mx} else {mx}) if {x} > {mn} else {mn})"
-            if _plain(mn) and _plain(mx):
+            if _plain(mn) and _plain(mx) and not self.jit:
                 t = self.new_tmp()
                 return f"(({t} if {t} < {mx} else {mx}) if ({t} := {x}) > {mn} else {mn})"
             return f"limit({mn}, {x}, {mx})"
@@ -1032,6 +1086,11 @@ class _Gen:
             return self.const_name(float(np.float32(c)), "f32") if d.bits == 32 else repr(float(c))
         return self.convert(codes[0], s, d)
 
+    def to_f32(self, code: str) -> str:
+        """A double rounded to REAL: numpy's float32 times a float is a float32 (NEP 50), in numba a
+        float64, so there the conversion is written out."""
+        return f"f32({code})" if self.jit else f"(_F32_1 * {code})"
+
     def convert(self, c: str, s: Elem, d: Elem) -> str:
         sc, dc = s.category, d.category
         if dc == "BOOL":
@@ -1053,8 +1112,12 @@ class _Gen:
                 inner = f"time_to_real({c})"
             elif sc == "STRING":
                 inner = f"str_to_float({c})"
+            elif sc == "BOOL" and self.jit:
+                inner = f"float(int({c}))"         # numba's float() takes no bool
             else:
                 inner = f"float({c})"
+            if d.bits == 32 and sc in ("INT", "BIT") and self.jit:
+                return f"f32({c})"                  # numba converts an int64 in one rounding, as C
             if d.bits == 32 and sc in ("INT", "BIT") and s.bits == 64:
                 return f"int_to_f32({c})"        # one rounding, as C's; float() first rounds twice
             if d.bits == 32 and sc in ("INT", "BIT") and s.bits <= 16:
@@ -1064,9 +1127,9 @@ class _Gen:
                 # a wider integer (a DINT of counts) is mostly in the table's range: exact there too
                 self.int_table = True
                 return (f"(_I2F[{c} + {INT_TABLE_OFFSET}] if {-INT_TABLE_OFFSET} <= {c} <= 65535 "
-                        f"else _F32_1 * float({c}))")
+                        f"else {self.to_f32(f'float({c})')})")
             if d.bits == 32:
-                return c if s is d else f"(_F32_1 * {inner})"
+                return c if s is d else self.to_f32(inner)
             return inner
         if dc == "TIME":
             if sc == "REAL":
@@ -1146,6 +1209,32 @@ def constant_value(model: Model, info: PouInfo, var: VarInfo):
 def compile_model(model: Model) -> Compiled:
     with recursion_headroom():
         return _compile(model)
+
+
+def numba_source(model: Model) -> str:
+    """The bodies as numba compiles them (jit.py): a module of @njit functions, each B_<FB>(self, R)
+    on numpy records, each F_<FUNCTION>(R, ...), with the REAL constants and the IEC REAL functions
+    they call."""
+    with recursion_headroom():
+        g = _Gen(model, jit=True)
+        for info in model.pous.values():
+            g.gen_body(info)
+    if g.diags:
+        raise StError(g.diags)
+    out = ["import math", "import numpy as np", "from numba import njit",
+           "from sim_plc.runtime.jit_helpers import *  # noqa: F403", "f32 = np.float32"]
+    for (kind, rep), name in g.consts.items():
+        out.append(f"{name} = f32({rep})" if kind == "f32" else f"{name} = {rep}")
+    for fn, key, bits in sorted(g.libm):
+        conv = "f32" if bits == 32 else "float"
+        args = "a, b" if key == "EXPT" else "a"
+        call = ", ".join(f"{conv}({x})" for x in args.split(", "))
+        out += ["@njit(cache=True)", f"def {fn}({args}):", f"    return {conv}(math.{LIBM[key]}({call}))"]
+    for line in g.lines:
+        if line.startswith("def "):
+            out.append("@njit(cache=True)")
+        out.append(line)
+    return "\n".join(out) + "\n"
 
 
 def _compile(model: Model) -> Compiled:

@@ -26,8 +26,9 @@ def register(subparsers) -> None:
     p.add_argument("--consumption-reps", type=int, help="consumption trial replications (default 5, 0 = skip)")
     p.add_argument("--seed", type=int, default=2019, help="random seed of the plant (default 2019)")
     p.add_argument("--task-ms", type=float, help="PLC task interval in ms (default: the program's own)")
-    p.add_argument("--engine", choices=("python", "matiec"), default="python",
-                   help="the soft PLC (python, default) or the program as MatIEC compiles it (needs OPENPLC_SOURCE)")
+    p.add_argument("--engine", choices=("python", "matiec", "numba"), default="python",
+                   help="the soft PLC (python, default), the program as MatIEC compiles it (needs OPENPLC_SOURCE), "
+                        "or the soft PLC's code compiled by numba (needs numba)")
     p.add_argument("--workers", type=int, help="processes (default: one per core)")
     g = p.add_argument_group("sweep (--sweep): comma-separated values per axis")
     g.add_argument("--sweep", action="store_true", help="run the grid instead of the protocol")
