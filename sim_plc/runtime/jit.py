@@ -344,9 +344,18 @@ class NumbaPLC:
 
     def cold_restart(self) -> None:
         self.py.cold_restart()
+        self._restarted()
+
+    def warm_restart(self) -> None:
+        """RETAIN variables (and located memory) kept, as the python engine keeps them."""
+        self._store_to_python(self.root)
+        self.py.warm_restart()
+        self._restarted()
+
+    def _restarted(self) -> None:
         self.fault = None
         self._target_ms = 0.0
-        self.root[...] = 0
+        self._bytes[:] = 0
         self._load_from_python()
 
     # ------------------------------------------------------------ value access
@@ -357,18 +366,15 @@ class NumbaPLC:
         return self.py.type_of(ref)
 
     def accessor(self, ref: str) -> tuple:
-        """(get, set) straight on the records: a located input by address or path is its image
-        field (copied in at each tick, as OpenPLC's input image); anything else by path."""
+        """(get, set) straight on the records, as the python engine's: a located input by address
+        is its input image field (copied in at each tick), by path the variable."""
         if ref.startswith("%"):
             lv = next((v for v in self._located if v.address == ref.upper()), None)
             if lv is None:
                 self.py.type_of(ref)        # the python engine's KeyError, naming the address
                 raise KeyError(ref)
-        else:
-            lv = next((v for v in self._located if v.path.upper() == ref.upper()), None)
-        if lv is not None and lv.direction == "input":
-            return self._cell(self.img[self._input_field[lv.address]], (0,), self._input_types[lv.address], ref)
-        if lv is not None:
+            if lv.direction == "input":
+                return self._cell(self.img[self._input_field[lv.address]], (0,), self._input_types[lv.address], ref)
             ref = lv.path
         view, idx, t = self._resolve(ref)
         return self._cell(view, idx, t, ref)
@@ -435,6 +441,9 @@ class NumbaPLC:
     def reader(self, refs: list[str]):
         getters = [self.accessor(r)[0] for r in refs]
         return lambda: [g() for g in getters]
+
+    def snapshot(self, refs: list[str]) -> dict:
+        return {r: self.get(r) for r in refs}
 
     def get(self, ref: str):
         return self.accessor(ref)[0]()

@@ -100,12 +100,14 @@ def test_reader_paths_and_restart(engines):
     nb, py = engines
     nb.cold_restart()
     lv = {v.path.split(".", 1)[1]: v for v in nb.located()}
-    nb.set("instance0.di_main_switch", True)
-    assert nb.get(lv["di_main_switch"].address) is True               # a located input, by path and address
-    nb.set(lv["cmd_speed_mps"].address, 1.5)
+    nb.set(lv["di_main_switch"].address, True)                          # a located input's image ...
+    assert nb.get("instance0.di_main_switch") is False
+    nb.set(lv["cmd_speed_mps"].address, 1.5)                            # (located memory: the variable)
     assert nb.get("instance0.cmd_speed_mps") == 1.5
     hb = nb.get("instance0.st_heartbeat")
-    nb.scan(3)
+    nb.scan(3)                                                          # ... reaches the variable at a scan
+    assert nb.get("instance0.di_main_switch") is True
+    assert nb.get(lv["di_main_switch"].address) is True
     assert nb.get("instance0.st_heartbeat") == (hb + 3) & 0xFFFF and nb.time_ms == 30
     nb.set("instance0.sprayer.side_left.areas[2]", 0.75)                # inside a nested block, an array element
     assert nb.get("instance0.sprayer.side_left.areas[2]") == 0.75
