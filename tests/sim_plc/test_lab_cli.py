@@ -33,3 +33,14 @@ def test_quick_lagtest_writes_tables_csv_and_plots(tmp_path, capsys):
 def test_bad_arguments_are_refused_with_their_name(tmp_path, capsys, argv, word):
     assert cli.main(["lagtest", "--out", str(tmp_path / "x"), *argv]) == 2
     assert word in capsys.readouterr().err
+
+
+def test_quick_lagtest_on_the_numba_engine_writes_what_the_python_engine_writes(tmp_path, capsys):
+    for engine in ("python", "numba"):
+        assert cli.main(["lagtest", "--out", str(tmp_path / engine), "--quick", "--engine", engine]) == 0
+        assert f"({engine} engine" in capsys.readouterr().out
+    for name in ("lag_events.csv", "consumption.csv"):
+        assert (tmp_path / "numba" / name).read_text() == (tmp_path / "python" / name).read_text(), name
+    tables = {e: (tmp_path / e / "tables.md").read_text() for e in ("python", "numba")}
+    assert "(numba engine)" in tables["numba"]          # the tables name their engine, and differ in nothing else
+    assert tables["numba"].replace("(numba engine)", "(python engine)") == tables["python"]
