@@ -24,6 +24,7 @@ import numpy as np
 
 from sim_plc.matiec import cbuild
 from sim_plc.matiec.toolchain import Toolchain, cache_dir
+from sim_plc.runtime.softplc import VirtualClock
 
 DRIVER = Path(__file__).with_name("driver.cpp")
 
@@ -191,7 +192,7 @@ C_TYPES = {"BOOL": ctypes.c_uint8, "SINT": ctypes.c_int8, "USINT": ctypes.c_uint
            "LWORD": ctypes.c_uint64, "REAL": ctypes.c_float, "LREAL": ctypes.c_double}
 
 
-class MatiecPLC:
+class MatiecPLC(VirtualClock):
     """The MatIEC-compiled C of a program behind the soft PLC's interface: scan, advance, and
     (get, set) by address or by path for the located variables; the program's VAR CONSTANTs
     (mode codes and the like) by path. Other internal variables live in C structs MatIEC does
@@ -232,18 +233,6 @@ class MatiecPLC:
     def time_ms(self) -> float:
         return self.ref.time_ms
 
-    @property
-    def time_s(self) -> float:
-        return self.ref.time_ms / 1000.0
-
-    @property
-    def tick_s(self) -> float:
-        return self.tick_ms / 1000.0
-
-    @property
-    def running(self) -> bool:
-        return True
-
     def scan(self, n: int = 1) -> None:
         if n > 0:
             self.ref.scan(n)
@@ -252,11 +241,6 @@ class MatiecPLC:
         """Every variable to its initial value and the clock to 0 (config_init__ again)."""
         self.ref.restart()
         self._target_ms = 0.0
-
-    def advance(self, seconds: float) -> None:
-        """As SoftPLC.advance: whole ticks, the remainder carried to the next call."""
-        self._target_ms = max(self._target_ms, float(self.time_ms)) + seconds * 1000.0
-        self.scan(int(np.floor((self._target_ms - self.time_ms) / self.tick_ms + 1e-9)))
 
     # ------------------------------------------------------------ value access
     def located(self) -> list:

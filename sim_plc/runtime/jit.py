@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_plc.runtime.softplc import SoftPLC, _split_path
+from sim_plc.runtime.softplc import SoftPLC, VirtualClock, _split_path
 from sim_plc.runtime.values import coerce
 from sim_plc.st.diagnostics import Diagnostic, StError
 from sim_plc.st.model import Model
@@ -173,9 +173,13 @@ def _shared(dt: np.dtype) -> np.dtype:
 # ------------------------------------------------------------------ build
 def _load_module(source: str, kind: str):
     """The generated module from a file in the cache (numba caches only functions from files);
-    its name is kind and the source's hash."""
+    its name is kind and the hash of the source, numba's version and jit_helpers.py (numba does
+    not see a change in a module a cached function calls into, so a new helpers file is a new name)."""
     import numba
-    tag = hashlib.sha256(f"{numba.__version__}\n{source}".encode()).hexdigest()[:16]
+
+    from sim_plc.runtime import jit_helpers
+    helpers = Path(jit_helpers.__file__).read_bytes()
+    tag = hashlib.sha256(f"{numba.__version__}\n{source}".encode() + helpers).hexdigest()[:16]
     d = cache_dir()
     d.mkdir(parents=True, exist_ok=True)
     name = f"sprayer_{kind}_{tag}"
@@ -193,7 +197,7 @@ def _load_module(source: str, kind: str):
     return mod
 
 
-class NumbaPLC:
+class NumbaPLC(VirtualClock):
     """The soft PLC's interface (scan, advance, restart; get, set, accessor, reader by address
     or path) over the numba-compiled program."""
 
@@ -302,22 +306,6 @@ class NumbaPLC:
         py._ticks = self._ticks
 
     # ------------------------------------------------------------ clock
-    @property
-    def time_ms(self) -> int:
-        return self._ticks * self.tick_ms
-
-    @property
-    def time_s(self) -> float:
-        return self.time_ms / 1000.0
-
-    @property
-    def tick_s(self) -> float:
-        return self.tick_ms / 1000.0
-
-    @property
-    def running(self) -> bool:
-        return self.fault is None
-
     def scan(self, n: int = 1) -> None:
         """n ticks; a fault stops the PLC as the python engine's does, with its message: the
         ticks are replayed there from the state before them."""
@@ -336,11 +324,6 @@ class NumbaPLC:
             self._load_from_python()
             return
         self._ticks += n
-
-    def advance(self, seconds: float) -> None:
-        """As SoftPLC.advance: whole ticks, the remainder carried to the next call."""
-        self._target_ms = max(self._target_ms, float(self.time_ms)) + seconds * 1000.0
-        self.scan(int(np.floor((self._target_ms - self.time_ms) / self.tick_ms + 1e-9)))
 
     def cold_restart(self) -> None:
         self.py.cold_restart()

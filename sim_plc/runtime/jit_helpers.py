@@ -73,14 +73,11 @@ def real_to_int(x):
 
 @njit(cache=True)
 def real_to_uint(x):
+    """As real_to_int, but a finite negative value gives 0."""
     xf = float(x)
-    if 0.0 <= xf < _SMALL:
-        v = xf + 0.5
-        t = int(v)
-        return t if t != v else t // 2 * 2
-    if xf != xf or xf == np.inf or xf == -np.inf:
-        raise StRuntimeError("cannot convert a NaN or an infinity to an integer")
-    return _round_half_even_cast(xf + 0.5) if xf >= 0 else 0
+    if xf < 0.0 and xf != -np.inf:
+        return 0
+    return real_to_int(xf)
 
 
 @njit(cache=True)

@@ -62,7 +62,41 @@ class _Binding:
         self.get, self.set, self.type, self.path = get, set_, t, path
 
 
-class SoftPLC:
+class VirtualClock:
+    """The clock of a PLC engine in whole ticks: its time_ms, tick_ms, fault and scan(n) give
+    the rest (the soft PLC's engines and the MatIEC engine share it)."""
+    tick_ms: int
+    fault: "PlcFault | None"
+    _target_ms: float
+
+    @property
+    def time_ms(self) -> float:
+        return self._ticks * self.tick_ms
+
+    @property
+    def time_s(self) -> float:
+        return self.time_ms / 1000.0
+
+    @property
+    def tick_s(self) -> float:
+        return self.tick_ms / 1000.0
+
+    @property
+    def running(self) -> bool:
+        return self.fault is None
+
+    def scan(self, n: int = 1) -> None:
+        raise NotImplementedError
+
+    def advance(self, seconds: float) -> None:
+        """Run ticks until `seconds` more of virtual time have passed. A step that is not a
+        whole number of ticks carries its remainder over to the next call, so many short
+        steps (40 Hz scans on a 10 ms task) keep the virtual clock in step with their sum."""
+        self._target_ms = max(self._target_ms, float(self.time_ms)) + seconds * 1000.0
+        self.scan(int(math.floor((self._target_ms - self.time_ms) / self.tick_ms + 1e-9)))
+
+
+class SoftPLC(VirtualClock):
     def __init__(self, model: Model, compiled: Compiled):
         self.model = model
         self.compiled = compiled
@@ -171,22 +205,6 @@ class SoftPLC:
                 self._image[self._input_slots[lv.address]] = coerce(b.get(), b.type)
 
     # ------------------------------------------------------------ clock
-    @property
-    def time_ms(self) -> int:
-        return self._ticks * self.tick_ms
-
-    @property
-    def time_s(self) -> float:
-        return self.time_ms / 1000.0
-
-    @property
-    def tick_s(self) -> float:
-        return self.tick_ms / 1000.0
-
-    @property
-    def running(self) -> bool:
-        return self.fault is None
-
     def scan(self, n: int = 1) -> None:
         """Run n ticks of the virtual clock (nothing when faulted)."""
         if self.fault is not None or n <= 0:
@@ -198,13 +216,6 @@ class SoftPLC:
             except Exception as exc:           # an ST run-time fault: the PLC goes to STOP
                 self._ticks = self.ns["NOW"] // self.tick_ms
                 self._enter_fault(exc)
-
-    def advance(self, seconds: float) -> None:
-        """Run ticks until `seconds` more of virtual time have passed. A step that is not a
-        whole number of ticks carries its remainder over to the next call, so many short
-        steps (40 Hz scans on a 10 ms task) keep the virtual clock in step with their sum."""
-        self._target_ms = max(self._target_ms, float(self.time_ms)) + seconds * 1000.0
-        self.scan(int(math.floor((self._target_ms - self.time_ms) / self.tick_ms + 1e-9)))
 
     def _enter_fault(self, exc: BaseException) -> None:
         span = None
