@@ -197,6 +197,16 @@ def _load_module(source: str, kind: str):
     return mod
 
 
+def _first_line(exc: BaseException) -> str:
+    lines = [ln.strip() for ln in str(exc).splitlines()
+             if ln.strip() and not ln.strip().startswith(("Failed in", "During:"))]
+    if not lines:
+        return type(exc).__name__
+    if lines[0].endswith(":") and len(lines) > 1:       # "... found for signature:" then the signature
+        return f"{lines[0]} {lines[1]}"
+    return lines[0]
+
+
 class NumbaPLC(VirtualClock):
     """The soft PLC's interface (scan, advance, restart; get, set, accessor, reader by address
     or path) over the numba-compiled program."""
@@ -237,7 +247,16 @@ class NumbaPLC(VirtualClock):
         self._ticks = 0
         self._target_ms = 0.0
         self._load_from_python()
-        self._run(self.root, self.img, 0, 0)      # compile (or load from the cache) now, not in the first scan
+        try:
+            self._run(self.root, self.img, 0, 0)  # compile (or load from the cache) now, not in the first scan
+        except Exception as exc:
+            from numba.core.errors import NumbaError
+            if not isinstance(exc, NumbaError):
+                raise
+            # a construct the numba engine does not type: named, with where numba stopped
+            where = [ln.strip() for ln in str(exc).splitlines() if ln.strip().startswith("File ")]
+            raise RuntimeError(f"engine numba: numba cannot compile this program: {_first_line(exc)}"
+                               f"{' (' + where[0] + ')' if where else ''}; use the python engine") from None
 
     @classmethod
     def from_model(cls, model: Model, task_ms: dict[str, int] | None = None) -> "NumbaPLC":

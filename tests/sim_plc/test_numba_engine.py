@@ -209,3 +209,16 @@ def test_the_build_is_cached_outside_the_checkout(engines):
     assert modules and any(d.rglob("*.nbi"))            # numba's index of the cached machine code
     assert not str(d.resolve()).startswith(str(jit.Path(__file__).resolve().parents[2]))
     assert np.dtype(nb.root_dtype).itemsize > 1000
+
+
+def test_code_numba_cannot_type_is_refused_saying_where(monkeypatch, tmp_path):
+    """Should the compiler write something numba does not type, the build says so in a line
+    with numba's reason and place, and points to the python engine (not numba's traceback)."""
+    from sim_plc.runtime import compiler
+    monkeypatch.setenv(jit.CACHE_ENV, str(tmp_path))
+    real = compiler.numba_source
+    monkeypatch.setattr(compiler, "numba_source", lambda model: real(model).replace("self.N = ", "self.N = 'n' + "))
+    with pytest.raises(RuntimeError, match=r"^engine numba: numba cannot compile this program: .+\(File .+, line \d+"
+                                           r".*\); use the python engine$") as info:
+        NumbaPLC.from_source("PROGRAM counter VAR n : INT; END_VAR n := n + 1; END_PROGRAM", "c.st")
+    assert "\n" not in str(info.value)
