@@ -1003,8 +1003,8 @@ class _Gen:
             return f"({a} * {b})" if op == "*" else f"idiv({a}, {b})"
         if op == "/":
             if cat in ("INT", "BIT", "TIME"):
-                if isinstance(lt, Elem) and lt.bits <= 32:
-                    return f"int({a} / {b})"
+                if isinstance(lt, Elem) and lt.bits <= 32 and not self.jit:
+                    return f"int({a} / {b})"        # numba's numpy error model would not fault on 0: idiv
                 return f"idiv({a}, {b})"
             if isinstance(lt, Elem) and lt.bits == 64 or lt is ANY_REAL:
                 return f"fdiv({a}, {b})"
@@ -1211,6 +1211,10 @@ def compile_model(model: Model) -> Compiled:
         return _compile(model)
 
 
+# C's floating point: x / 0.0 is inf and SQRT(-1.0) NaN, where numba's default raises as Python does
+JIT_DECORATOR = '@njit(cache=True, error_model="numpy")'
+
+
 def numba_source(model: Model) -> str:
     """The bodies as numba compiles them (jit.py): a module of @njit functions, each B_<FB>(self, R)
     on numpy records, each F_<FUNCTION>(R, ...), with the REAL constants and the IEC REAL functions
@@ -1229,10 +1233,10 @@ def numba_source(model: Model) -> str:
         conv = "f32" if bits == 32 else "float"
         args = "a, b" if key == "EXPT" else "a"
         call = ", ".join(f"{conv}({x})" for x in args.split(", "))
-        out += ["@njit(cache=True)", f"def {fn}({args}):", f"    return {conv}(math.{LIBM[key]}({call}))"]
+        out += [JIT_DECORATOR, f"def {fn}({args}):", f"    return {conv}(math.{LIBM[key]}({call}))"]
     for line in g.lines:
         if line.startswith("def "):
-            out.append("@njit(cache=True)")
+            out.append(JIT_DECORATOR)
         out.append(line)
     return "\n".join(out) + "\n"
 

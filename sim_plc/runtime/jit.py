@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim_plc.runtime import compiler
+from sim_plc.runtime.compiler import JIT_DECORATOR
 from sim_plc.runtime.softplc import SoftPLC, VirtualClock, _split_path
 from sim_plc.runtime.values import coerce
 from sim_plc.st.diagnostics import Diagnostic, StError
@@ -214,7 +216,6 @@ class NumbaPLC(VirtualClock):
     engine = "numba"
 
     def __init__(self, py: SoftPLC):
-        from sim_plc.runtime.compiler import numba_source
         why = available()
         if why:
             raise RuntimeError(f"engine numba: {why}")
@@ -236,7 +237,7 @@ class NumbaPLC(VirtualClock):
                                            for lv in inputs] or [("_PAD", np.int8)]))
         # the bodies apart from the runner: a task interval changes the runner only, and the
         # bodies' numba build, the long part, is found in the cache
-        bodies = _load_module(numba_source(self.model), "bodies")
+        bodies = _load_module(compiler.numba_source(self.model), "bodies")
         self._run = _load_module(f"from {bodies.__name__} import *  # noqa: F403\n"
                                  f"{self._runner_source(inputs)}", "runner")._run
         self.root = np.zeros(1, self.root_dtype)
@@ -271,7 +272,7 @@ class NumbaPLC(VirtualClock):
         return cls(SoftPLC.from_source(text, filename, task_ms))
 
     def _runner_source(self, inputs) -> str:
-        lines = ["from numba import njit", "@njit(cache=True)", "def _run(root, img, k0, n):", "    R = root[0]",
+        lines = ["from numba import njit", JIT_DECORATOR, "def _run(root, img, k0, n):", "    R = root[0]",
                  "    I = img[0]"]
         for i in range(len(self._progs)):
             lines.append(f"    p{i} = R.P{i}")

@@ -14,7 +14,7 @@ f32 = np.float32
 _SMALL = 2.0 ** 62
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def idiv(a, b):
     if b == 0:
         raise StRuntimeError("integer division by zero")
@@ -22,7 +22,7 @@ def idiv(a, b):
     return q if (a < 0) == (b < 0) else -q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def imod(a, b):
     if b == 0:
         return 0
@@ -30,7 +30,7 @@ def imod(a, b):
     return -r if a < 0 else r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fdiv(a, b):
     if b == 0.0:
         if a != a or a == 0.0:
@@ -39,18 +39,18 @@ def fdiv(a, b):
     return a / b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cabs(x):
     """C's x < 0 ? -x : x (-0.0 and a NaN keep their sign)."""
     return -x if x < 0 else x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def limit(mn, x, mx):
     return (x if x < mx else mx) if x > mn else mn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _round_half_even_cast(v):
     t = int(v)
     if math.floor(v) == v:                    # integral (math.fmod is not in numba)
@@ -59,7 +59,7 @@ def _round_half_even_cast(v):
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def real_to_int(x):
     xf = float(x)
     if 0.0 <= xf < _SMALL:
@@ -71,7 +71,7 @@ def real_to_int(x):
     return _round_half_even_cast(xf + 0.5) if xf >= 0 else _round_half_even_cast(xf - 0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def real_to_uint(x):
     """As real_to_int, but a finite negative value gives 0."""
     xf = float(x)
@@ -80,7 +80,7 @@ def real_to_uint(x):
     return real_to_int(xf)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def trunc(x):
     xf = float(x)
     if xf != xf or xf == np.inf or xf == -np.inf:
@@ -88,32 +88,32 @@ def trunc(x):
     return int(xf)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def time_to_real(t):
     sec = int(t / 1000) if t >= 0 else -int(-t / 1000)
     return float(sec) + float((t - sec * 1000) * 1_000_000) / 1e9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def time_to_int(t):
     return int(t / 1000) if t >= 0 else -int(-t / 1000)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def oob(i, lo, hi):
     if lo <= i <= hi:       # never (the code calls it out of range): an int result types the index
         return i - lo
     raise StRuntimeError("array index out of range")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def chk(i, lo, hi):
     if lo <= i <= hi:
         return i - lo
     raise StRuntimeError("array index out of range")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rol(x, n, bits):
     n %= bits
     mask = (1 << bits) - 1
@@ -121,7 +121,7 @@ def rol(x, n, bits):
     return ((x << n) | (x >> (bits - n))) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ror(x, n, bits):
     n %= bits
     mask = (1 << bits) - 1
@@ -129,7 +129,7 @@ def ror(x, n, bits):
     return ((x >> n) | (x << (bits - n))) & mask
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fold_add(terms):
     acc = terms[0]
     for i in range(1, len(terms)):
@@ -137,7 +137,7 @@ def fold_add(terms):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fold_mul(terms):
     acc = terms[0]
     for i in range(1, len(terms)):
@@ -145,18 +145,18 @@ def fold_mul(terms):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mux(k, *vals):
     if 0 <= k < len(vals):
         return vals[k]
     raise StRuntimeError("MUX selector out of range")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def loop_limit():
     raise StRuntimeError("loop ran 1000000 iterations in one scan (watchdog)")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def for_wraps():
     raise StRuntimeError("FOR loop never ends")

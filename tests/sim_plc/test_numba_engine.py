@@ -222,3 +222,32 @@ def test_code_numba_cannot_type_is_refused_saying_where(monkeypatch, tmp_path):
                                            r".*\); use the python engine$") as info:
         NumbaPLC.from_source("PROGRAM counter VAR n : INT; END_VAR n := n + 1; END_PROGRAM", "c.st")
     assert "\n" not in str(info.value)
+
+
+C_FLOATS = """
+PROGRAM floats
+  VAR
+    x : REAL := 1.0; z : REAL; l : LREAL := -2.0; lz : LREAL; n : INT := 7; nz : INT;
+    q : REAL; lq : LREAL; r : REAL; ln0 : REAL; big : REAL; nanq : BOOL; m : INT; d : INT;
+  END_VAR
+  q := x / z; lq := l / lz; r := SQRT(-x); ln0 := LN(z); big := EXP(1000.0 * x);
+  nanq := r = r; m := n MOD nz;
+  IF x > 2.0 THEN d := n / nz; END_IF;
+END_PROGRAM
+"""
+
+
+def test_floating_point_as_c_and_integer_division_by_zero_faults():
+    """numba's own error model raises on x / 0.0 as Python does; C gives inf and NaN, and so
+    must the engine, while an integer division by zero still faults (MOD by zero is 0)."""
+    nb, py = NumbaPLC.from_source(C_FLOATS, "floats.st"), SoftPLC.from_source(C_FLOATS, "floats.st")
+    refs = ["instance0.q", "instance0.lq", "instance0.ln0", "instance0.big", "instance0.nanq", "instance0.m"]
+    for plc in (nb, py):
+        plc.scan(2)
+        assert plc.fault is None
+        assert plc.reader(refs)() == [math.inf, -math.inf, -math.inf, math.inf, False, 0]
+        assert math.isnan(plc.get("instance0.r"))
+        plc.set("instance0.x", 3.0)
+        plc.scan(1)
+    assert nb.fault is not None and str(nb.fault) == str(py.fault) and "division by zero" in nb.fault.message
+    assert nb.fault.line == 9
