@@ -109,7 +109,9 @@ class Bodies(CheckerState):
 
     def condition(self, e: A.Expr, scope: Scope) -> None:
         t = self.expr(e, scope, BOOL)
-        if t is not None and t is not BOOL:
+        if t is ANY_INT and bool_literal(e):
+            settle(e, BOOL)
+        elif t is not None and t is not BOOL:
             self.err(e.span, f"condition must be BOOL, not {type_name(t)}")
 
     def lvalue(self, e: A.Expr, scope: Scope) -> StType | None:
@@ -128,6 +130,9 @@ class Bodies(CheckerState):
         if isinstance(src, ArrayT) and isinstance(dst, ArrayT):
             if src.dims == dst.dims and type_name(src.elem) == type_name(dst.elem):
                 return True
+        if src is ANY_INT and dst is BOOL and bool_literal(e):
+            settle(e, BOOL)
+            return True
         if src is ANY_INT and isinstance(dst, Elem) and dst.category == "REAL":
             self.err(e.span, f"type mismatch in {what}: an integer literal where {dst.name} is expected: "
                              f"MatIEC refuses it (write a REAL literal, e.g. 1.0)")
@@ -246,6 +251,8 @@ class Bodies(CheckerState):
             if e.op == "NOT":
                 if ot is BOOL or (isinstance(ot, Elem) and ot.category == "BIT"):
                     return ot
+                if ot is ANY_INT and (lit := self.literal_as(e.operand, expected)):
+                    return lit
                 self.err(e.span, f"NOT needs BOOL or a bit string, not {type_name(ot)}")
                 return None
             if isinstance(ot, Elem) and ot.category in ("INT", "REAL", "TIME") and (ot.signed or ot.category != "INT"):
@@ -366,6 +373,8 @@ class Bodies(CheckerState):
         if op in ("AND", "OR", "XOR", "&"):
             if t is BOOL or cat == "BIT":
                 return t
+            if t is ANY_INT and (lit := self.literal_as(e.left, expected)) and self.literal_as(e.right, lit):
+                return lit
             self.err(e.span, f"{op} needs BOOL or bit-string operands (BYTE, WORD, ...), not {type_name(t)}")
             return None
         if op == "MOD":
@@ -380,6 +389,19 @@ class Bodies(CheckerState):
             if cat in ("INT", "REAL"):
                 return t
         self.err(e.span, f"operator {op} does not apply to {type_name(t)}")
+        return None
+
+    def literal_as(self, e: A.Expr, expected: StType | None) -> StType | None:
+        """An integer literal operand of NOT / AND / OR / XOR takes the context's BOOL (when it is 0
+        or 1) or bit string, as iec2c types it (`w := NOT 0`, `b := 1 OR 0`); else None."""
+        if expected is BOOL and bool_literal(e):
+            settle(e, BOOL)
+            return BOOL
+        v = _literal_value(e)
+        if isinstance(expected, Elem) and expected.category == "BIT" and v is not None and not _negated(e) \
+                and expected.lo <= v <= expected.hi:
+            settle(e, expected)
+            return expected
         return None
 
     def settle_generic(self, e: A.Binary, t: StType) -> None:
@@ -400,6 +422,18 @@ def _literal_value(e: A.Expr) -> int | None:
         v = _literal_value(e.operand)
         return -v if v is not None else None
     return None
+
+
+def bool_literal(e: A.Expr) -> bool:
+    """An integer literal MatIEC takes for a BOOL: 0 or 1 in any base, unsigned (1, 0, 01, 16#1,
+    2#0; not -0, 1_0 or 1 + 0), or MOVE / SEL of such (SEL's selector aside)."""
+    if isinstance(e, A.Literal):
+        return e.kind == "int" and e.value in (0, 1) and not e.text.lstrip().startswith("-")
+    if isinstance(e, A.Unary) and e.op == "+":
+        return bool_literal(e.operand)
+    if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("MOVE", "SEL"):
+        return all(bool_literal(a.value) for a in e.args[SELECTOR_ARGS.get(e.sym.name, 0):])
+    return False
 
 
 def _negated(e: A.Expr) -> bool:

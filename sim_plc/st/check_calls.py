@@ -128,7 +128,9 @@ class Calls(CheckerState):
                 self.expr(a.value, scope, None)
             return None
         e.args = [a for a in ordered if a is not None]      # all of them, in the formal order
-        found = [self.expr(a.value, scope, None) for a in e.args]
+        # a conversion's argument is typed by its source type (BYTE_TO_WORD(NOT 0) is NOT of a BYTE)
+        hint = ELEMENTARY.get(key.split("_TO_", 1)[0]) if "_TO_" in key else None
+        found = [self.expr(a.value, scope, hint) for a in e.args]
         types = [t for t in found if t is not None]
         if len(types) < len(found):
             return None

@@ -229,6 +229,29 @@ STD_BLOCKS = [("TON", "IN", "PT"), ("TOF", "IN", "PT"), ("TP", "IN", "PT")]
 COUNTERS = ["", "_DINT", "_LINT", "_UDINT", "_ULINT"]
 
 
+def test_integer_literals_as_bool_and_bit_strings_as_iec2c_types_them(openplc):
+    """0 and 1 (in any base, unsigned) are BOOL literals where a BOOL is expected, and an integer
+    literal operand of NOT / AND / OR / XOR takes the bit string the context wants (NOT 0 in a WORD
+    is 16#FFFF): iec2c takes them so, and the soft PLC must compute them as its C does."""
+    p = Prog("literals_as_bool")
+    p.inp("b", "BOOL")
+    p.inp("w", "WORD")
+    p.inp("d", "DWORD")
+    p.inp("y", "BYTE")
+    p.locals += ["n : INT;", "c : BOOL := 1;"]
+    p.body += ["IF 1 THEN n := n + 1; END_IF;", "IF 0 THEN n := n + 100; END_IF;", "WHILE 0 DO n := 0; END_WHILE;",
+               "IF NOT 0 AND b THEN n := n + 2; END_IF;", "c := c XOR 1;"]
+    for name, t, expr in [("o_one", "BOOL", "1"), ("o_zero", "BOOL", "16#0"), ("o_bin", "BOOL", "2#1"),
+                          ("o_eq", "BOOL", "1 = b"), ("o_xor", "BOOL", "b XOR 1"), ("o_and", "BOOL", "b AND NOT 0"),
+                          ("o_sel", "BOOL", "SEL(b, 1, 0)"), ("o_move", "BOOL", "MOVE(+1)"), ("o_or", "BOOL", "1 OR 0"),
+                          ("o_c", "BOOL", "c"), ("o_not_w", "WORD", "NOT 0"), ("o_w_mask", "WORD", "w AND NOT 1"),
+                          ("o_w_or", "WORD", "16#F0 OR 16#0F"), ("o_w_xor", "WORD", "1 XOR w"),
+                          ("o_d", "DWORD", "d AND NOT 16#FF"), ("o_d_not", "DWORD", "NOT 0"), ("o_y_not", "BYTE", "NOT 0"),
+                          ("o_y", "BYTE", "y XOR NOT 16#0F"), ("o_n", "INT", "n")]:
+        p.out(name, t, expr)
+    assert_equal(run(openplc, p, 60, seed=11))
+
+
 def test_standard_function_blocks(openplc):
     p = Prog("std_blocks")
     ins = [p.inp(f"b{i}", "BOOL") for i in range(6)]

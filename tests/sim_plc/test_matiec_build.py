@@ -352,6 +352,38 @@ def test_their_neighbours_that_openplcs_build_accepts_the_checker_accepts(openpl
     check(parse_text(text, "f.st"))
 
 
+# an integer literal where a BOOL or a bit string is expected: what iec2c takes (accepted) and not
+LITERALS_IN_BOOL_AND_BITS = {
+    "b := 1;": True, "b := 0;": True, "b := 16#1;": True, "b := 2#0;": True, "b := 01;": True, "b := +1;": True,
+    "b := (1);": True, "IF 0 THEN n := 1; END_IF;": True, "WHILE 0 DO n := 1; END_WHILE;": True,
+    "REPEAT n := n + 1; UNTIL 1 END_REPEAT;": True, "b := 1 = b;": True, "b := b XOR 1;": True,
+    "b := SEL(b, 1, 0);": True, "b := MOVE(1);": True, "b := NOT 1;": True, "b := 1 OR 0;": True,
+    "IF 1 AND 1 THEN n := 1; END_IF;": True, "w := NOT 0;": True, "w := 16#F0 OR 16#0F;": True,
+    "w := w AND NOT 1;": True, "w := 1 XOR 3;": True, "n := BYTE_TO_INT(NOT 0);": True,
+    "b := 2;": False, "b := 1 + 0;": False, "b := -0;": False, "b := 1_0;": False, "IF 2 THEN n := 1; END_IF;": False,
+    "b := SEL(b, 2, 0);": False, "b := 2 OR 0;": False, "b := NOT 2;": False, "w := NOT -1;": False,
+    "w := NOT 16#FFFFF;": False, "n := 3 AND 5;": False,
+}
+
+
+@pytest.mark.parametrize("statement", sorted(LITERALS_IN_BOOL_AND_BITS))
+def test_integer_literals_as_bool_or_bits_are_taken_where_iec2c_takes_them(openplc, tmp_path, statement):
+    text = ("PROGRAM demo\n  VAR b : BOOL; c : BOOL := 1; w : WORD; n : INT; END_VAR\n"
+            f"  {statement}\nEND_PROGRAM\n" + CONFIG.format(prog="demo"))
+    try:
+        cbuild.openplc_build(openplc, text, tmp_path)
+        built = True
+    except cbuild.OpenPlcBuildError:
+        built = False
+    try:
+        check(parse_text(text, "f.st"))
+        checked = True
+    except StError:
+        checked = False
+    assert built is LITERALS_IN_BOOL_AND_BITS[statement], "the table is wrong about OpenPLC's build"
+    assert checked is built
+
+
 # ---------------------------------------------------------------- constant folding
 # iec2c folds every expression of literals in 64 bits (an unsigned, a signed and a real value) and
 # then gives each literal and binary operation only the types its value fits: what then has no
