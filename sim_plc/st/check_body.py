@@ -133,6 +133,12 @@ class Bodies(CheckerState):
         if src is ANY_INT and dst is BOOL and bool_literal(e):
             settle(e, BOOL)
             return True
+        if src is ANY_INT and isinstance(e, A.Call) and shift_of_literal(e) is not None:
+            if self.literal_as(e, dst) is not None and dst is not BOOL:
+                return True
+            self.err(e.span, f"type mismatch in {what}: {e.name.upper()} of an integer literal where {type_name(dst)} "
+                             f"is expected: iec2c takes it for a bit string (BYTE, WORD, DWORD, LWORD) the literal fits")
+            return False
         if src is ANY_INT and isinstance(dst, Elem) and dst.category == "REAL":
             self.err(e.span, f"type mismatch in {what}: an integer literal where {dst.name} is expected: "
                              f"MatIEC refuses it (write a REAL literal, e.g. 1.0)")
@@ -397,10 +403,12 @@ class Bodies(CheckerState):
         if expected is BOOL and bool_literal(e):
             settle(e, BOOL)
             return BOOL
-        v = _literal_value(e)
-        if isinstance(expected, Elem) and expected.category == "BIT" and v is not None and not _negated(e) \
+        lit = shift_of_literal(e) or e          # SHL(1, k): its literal is shifted in the context's type
+        v = _literal_value(lit)
+        if isinstance(expected, Elem) and expected.category == "BIT" and v is not None and not _negated(lit) \
                 and expected.lo <= v <= expected.hi:
-            settle(e, expected)
+            settle(lit, expected)
+            e.rtype, e.ty = expected, type_name(expected)
             return expected
         return None
 
@@ -434,6 +442,15 @@ def bool_literal(e: A.Expr) -> bool:
     if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("MOVE", "SEL"):
         return all(bool_literal(a.value) for a in e.args[SELECTOR_ARGS.get(e.sym.name, 0):])
     return False
+
+
+def shift_of_literal(e: A.Expr) -> A.Expr | None:
+    """The untyped integer literal SHL / SHR / ROL / ROR shifts in e, if that is what e is: iec2c
+    gives it the bit string the context wants."""
+    if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" \
+            and e.sym.name in ("SHL", "SHR", "ROL", "ROR") and e.args and e.args[0].value.rtype is ANY_INT:
+        return e.args[0].value
+    return None
 
 
 def _negated(e: A.Expr) -> bool:

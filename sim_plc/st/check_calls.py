@@ -195,9 +195,11 @@ class Calls(CheckerState):
                 return ANY_INT
         elif key in ("SHL", "SHR", "ROL", "ROR"):
             t = types[0]
-            if t is ANY_INT:
-                self.err(vals[0].span, f"{key} needs a typed first argument (e.g. WORD#16#00FF)")
-                return None
+            if t is ANY_INT:        # of a literal: the context gives the bit string (check_body.literal_as)
+                if types[1] is ANY_INT:
+                    settle(vals[1], ELEMENTARY["DINT"])
+                if cat(types[1]) == "INT":
+                    return ANY_INT
             if cat(t) in ("INT", "REAL"):          # MatIEC's shifts are ANY_BIT only (iec2c refuses an integer)
                 self.err(vals[0].span, f"{key} shifts a bit string (BOOL, BYTE, WORD, DWORD, LWORD), "
                                        f"not {type_name(t)}")

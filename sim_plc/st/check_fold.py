@@ -21,7 +21,7 @@ from typing import Any, Union
 
 from sim_plc.st import ast as A
 from sim_plc.st.check_state import CheckerState
-from sim_plc.st.types import ANY_INT, ANY_REAL, Elem
+from sim_plc.st.types import ANY_INT, ANY_REAL, Callee, Elem
 
 OVF = "overflow"
 Field = Union[int, float, str, None]        # a value, OVF, or None (not a constant)
@@ -245,6 +245,12 @@ class Folding(CheckerState):
             self._fold_expr(e.left, generic)
             self._fold_expr(e.right, generic or time_scale)
         elif isinstance(e, A.Call):
+            if e.args and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("SHL", "SHR", "ROL", "ROR") \
+                    and e.args[0].value.rtype is ANY_INT:
+                # (this walk sees every typed expression) a shifted literal no context made a bit string
+                self.err(e.args[0].value.span, f"{e.sym.name} needs a typed first argument (e.g. WORD#16#00FF) "
+                                               f"or a bit string where it is used (w := {e.sym.name}(1, k))")
+                return
             for a in e.args:
                 self._fold_expr(a.value, False)
         elif isinstance(e, A.Index):

@@ -231,13 +231,15 @@ COUNTERS = ["", "_DINT", "_LINT", "_UDINT", "_ULINT"]
 
 def test_integer_literals_as_bool_and_bit_strings_as_iec2c_types_them(openplc):
     """0 and 1 (in any base, unsigned) are BOOL literals where a BOOL is expected, and an integer
-    literal operand of NOT / AND / OR / XOR takes the bit string the context wants (NOT 0 in a WORD
-    is 16#FFFF): iec2c takes them so, and the soft PLC must compute them as its C does."""
+    literal operand of NOT / AND / OR / XOR or shifted by SHL / SHR / ROL / ROR takes the bit string
+    the context wants (NOT 0 in a WORD is 16#FFFF, SHL(16#81, 1) in a BYTE 16#02): iec2c takes them
+    so, and the soft PLC must compute them as its C does."""
     p = Prog("literals_as_bool")
     p.inp("b", "BOOL")
     p.inp("w", "WORD")
     p.inp("d", "DWORD")
     p.inp("y", "BYTE")
+    p.inp("k", "INT")
     p.locals += ["n : INT;", "c : BOOL := 1;"]
     p.body += ["IF 1 THEN n := n + 1; END_IF;", "IF 0 THEN n := n + 100; END_IF;", "WHILE 0 DO n := 0; END_WHILE;",
                "IF NOT 0 AND b THEN n := n + 2; END_IF;", "c := c XOR 1;"]
@@ -247,9 +249,14 @@ def test_integer_literals_as_bool_and_bit_strings_as_iec2c_types_them(openplc):
                           ("o_c", "BOOL", "c"), ("o_not_w", "WORD", "NOT 0"), ("o_w_mask", "WORD", "w AND NOT 1"),
                           ("o_w_or", "WORD", "16#F0 OR 16#0F"), ("o_w_xor", "WORD", "1 XOR w"),
                           ("o_d", "DWORD", "d AND NOT 16#FF"), ("o_d_not", "DWORD", "NOT 0"), ("o_y_not", "BYTE", "NOT 0"),
-                          ("o_y", "BYTE", "y XOR NOT 16#0F"), ("o_n", "INT", "n")]:
+                          ("o_y", "BYTE", "y XOR NOT 16#0F"), ("o_n", "INT", "n"),
+                          ("o_shl_w", "WORD", "SHL(1, k)"), ("o_rol_w", "WORD", "ROL(1, k + 12)"),
+                          ("o_shr_w", "WORD", "SHR(16#F0F0, k)"), ("o_not_shl", "WORD", "NOT SHL(1, k)"),
+                          ("o_shl_or", "WORD", "SHL(1, k) OR w"), ("o_shl_eq", "BOOL", "SHL(1, k) = w"),
+                          ("o_shl_y", "BYTE", "SHL(16#81, k)"), ("o_ror_y", "BYTE", "ROR(1, k)"),
+                          ("o_shl_d", "DWORD", "SHL(1, k + 16)"), ("o_shl_i", "INT", "WORD_TO_INT(SHL(3, k))")]:
         p.out(name, t, expr)
-    assert_equal(run(openplc, p, 60, seed=11))
+    assert_equal(run(openplc, p, 80, seed=11, domains={"k": lambda rng: rng.randint(0, 15)}))
 
 
 def test_standard_function_blocks(openplc):

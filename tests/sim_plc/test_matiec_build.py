@@ -363,6 +363,10 @@ LITERALS_IN_BOOL_AND_BITS = {
     "b := 2;": False, "b := 1 + 0;": False, "b := -0;": False, "b := 1_0;": False, "IF 2 THEN n := 1; END_IF;": False,
     "b := SEL(b, 2, 0);": False, "b := 2 OR 0;": False, "b := NOT 2;": False, "w := NOT -1;": False,
     "w := NOT 16#FFFFF;": False, "n := 3 AND 5;": False,
+    "w := SHL(1, 2);": True, "w := ROL(1, n);": True, "w := SHR(IN := 16#F0, N := 4);": True,
+    "IF SHL(1, 2) = w THEN n := 1; END_IF;": True, "w := NOT SHL(1, 2) OR w;": True, "n := WORD_TO_INT(SHL(1, 3));": True,
+    "n := SHL(1, 2);": False, "w := SHL(70000, 1);": False, "b := SHL(1, 0);": False, "w := SHL(-1, 2);": False,
+    "n := WORD_TO_INT(SHL(1, 2) + 3);": False,
 }
 
 
