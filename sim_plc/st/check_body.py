@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from sim_plc.st.check_state import CheckerState
-from sim_plc.st.check_fold import fold, neg_literal
+from sim_plc.st.check_fold import stmt_bodies, fold, neg_literal
 from sim_plc.st import ast as A
 from sim_plc.st.stdfuncs import GENERIC, SELECTOR_ARGS
 from sim_plc.st.types import (ANY_INT, ANY_REAL, ELEMENTARY, ArrayT,
@@ -93,6 +93,8 @@ class Bodies(CheckerState):
             self.loop_depth += 1
             self.statements(s.body, s.span, "FOR ... DO", scope)
             self.loop_depth -= 1
+            if vt is not None:
+                self.never_ending_for(s, vt)
         elif isinstance(s, A.While):
             self.condition(s.cond, scope)
             self.loop_depth += 1
@@ -106,6 +108,23 @@ class Bodies(CheckerState):
         elif isinstance(s, A.Exit):
             if self.loop_depth == 0:
                 self.err(s.span, "EXIT outside a loop")
+
+    def never_ending_for(self, s: A.For, vt: Elem) -> None:
+        """A warning for a FOR of constant bounds whose last value plus the step leaves the variable's
+        type: C steps it in that type, so it wraps and the loop never ends (OpenPLC's scan hangs;
+        the soft PLC faults). Not where the body may EXIT, RETURN or move the variable itself."""
+        start, end = _literal_value(s.start), _literal_value(s.end)
+        step = _literal_value(s.step) if s.step is not None else 1
+        if start is None or end is None or not step or _leaves_or_moves(s.body, s.var.upper()):
+            return
+        if (step > 0 and start > end) or (step < 0 and start < end):
+            return                                      # never runs
+        last = start + (end - start) // step * step
+        if vt.lo <= last + step <= vt.hi:
+            return
+        self.err(s.span, f"FOR {s.var} never ends: {s.var} ({vt.name}) goes from {last} to {last + step}, outside "
+                         f"{vt.lo}..{vt.hi}, so it wraps and the loop runs again (OpenPLC's scan never ends): "
+                         f"count in a wider type or EXIT the loop", "warning")
 
     def condition(self, e: A.Expr, scope: Scope) -> None:
         t = self.expr(e, scope, BOOL)
@@ -441,6 +460,21 @@ def bool_literal(e: A.Expr) -> bool:
         return bool_literal(e.operand)
     if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("MOVE", "SEL"):
         return all(bool_literal(a.value) for a in e.args[SELECTOR_ARGS.get(e.sym.name, 0):])
+    return False
+
+
+def _leaves_or_moves(stmts: list[A.Stmt], var: str) -> bool:
+    """Whether stmts may EXIT or RETURN, or assign var (by := or an output =>): conservatively, at any depth."""
+    for st in stmts:
+        if isinstance(st, (A.Exit, A.Return)):
+            return True
+        if isinstance(st, A.Assign) and isinstance(st.target, A.Name) and st.target.name.upper() == var:
+            return True
+        if isinstance(st, A.CallStmt) and any(a.output and isinstance(a.value, A.Name) and a.value.name.upper() == var
+                                              for a in st.call.args):
+            return True
+        if any(_leaves_or_moves(b, var) for b in stmt_bodies(st)):
+            return True
     return False
 
 

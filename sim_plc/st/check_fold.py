@@ -223,7 +223,7 @@ class Folding(CheckerState):
             for e in _stmt_exprs(s):
                 self._fold_memo = {}
                 self._fold_expr(e, generic=False)
-            for body in _stmt_bodies(s):
+            for body in stmt_bodies(s):
                 self.fold_check(body)
 
     def _fold_expr(self, e: A.Expr, generic: bool) -> None:
@@ -303,7 +303,7 @@ def _stmt_exprs(s: A.Stmt) -> list[A.Expr]:
     return []
 
 
-def _stmt_bodies(s: A.Stmt) -> list[list[A.Stmt]]:
+def stmt_bodies(s: A.Stmt) -> list[list[A.Stmt]]:
     if isinstance(s, A.If):
         return [b for _, b in s.branches] + ([s.else_body] if s.else_body else [])
     if isinstance(s, A.Case):

@@ -207,3 +207,28 @@ def deep_program(kind: str, n: int) -> str:
     return (f"PROGRAM demo\n  VAR a AT %MW0 : INT; b AT %MW1 : INT; END_VAR\n{body}\nEND_PROGRAM\n"
             "CONFIGURATION Config0\n RESOURCE Res0 ON PLC\n TASK t(INTERVAL := T#10ms, PRIORITY := 0);\n"
             " PROGRAM instance0 WITH t : demo;\n END_RESOURCE\nEND_CONFIGURATION\n")
+
+
+def test_a_for_loop_of_constant_bounds_that_never_ends_is_warned_of():
+    """C steps the variable in its own type: a last value plus the step outside it wraps and the
+    loop runs again. Warned (OpenPLC builds it) where the body cannot EXIT, RETURN or move it."""
+    model = check(parse_text("""
+PROGRAM Main
+  VAR s : SINT; u : USINT; n : DINT; END_VAR
+  FOR s := 120 TO 127 DO n := n + 1; END_FOR;
+  FOR s := 0 TO 127 BY 2 DO n := n + 1; END_FOR;
+  FOR s := 0 TO -128 BY -1 DO n := n + 1; END_FOR;
+  FOR u := 0 TO 255 DO n := n + 1; END_FOR;
+  FOR s := 1 TO 126 BY 3 DO n := n + 1; END_FOR;
+  FOR s := 0 TO 126 DO n := n + 1; END_FOR;
+  FOR s := 0 TO 127 DO IF n > 5 THEN EXIT; END_IF; END_FOR;
+  FOR s := 0 TO 127 DO s := 126; END_FOR;
+  FOR s := 5 TO 1 DO n := n + 1; END_FOR;
+END_PROGRAM
+""", "broken.st"))
+    text = "\n".join(str(d) for d in model.diagnostics)
+    assert "broken.st:4:3: warning: FOR s never ends: s (SINT) goes from 127 to 128, outside -128..127" in text
+    assert "broken.st:5:3: warning: FOR s never ends: s (SINT) goes from 126 to 128" in text
+    assert "broken.st:6:3: warning: FOR s never ends: s (SINT) goes from -128 to -129" in text
+    assert "broken.st:7:3: warning: FOR u never ends: u (USINT) goes from 255 to 256, outside 0..255" in text
+    assert text.count("warning: FOR") == 4        # 1 TO 126 BY 3 stops at 127; EXIT, a moved variable, no run
