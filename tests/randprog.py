@@ -71,10 +71,12 @@ STD_IO = {"TON": ((("IN", "BOOL"), ("PT", "TIME")), (("Q", "BOOL"), ("ET", "TIME
           "CTU": ((("CU", "BOOL"), ("R", "BOOL"), ("PV", "INT")), (("Q", "BOOL"), ("CV", "INT"))),
           "CTD": ((("CD", "BOOL"), ("LD", "BOOL"), ("PV", "INT")), (("Q", "BOOL"), ("CV", "INT"))),
           "CTUD": ((("CU", "BOOL"), ("CD", "BOOL"), ("R", "BOOL"), ("LD", "BOOL"), ("PV", "INT")),
-                   (("QU", "BOOL"), ("QD", "BOOL"), ("CV", "INT")))}
+                   (("QU", "BOOL"), ("QD", "BOOL"), ("CV", "INT"))),
+          "SR": ((("S1", "BOOL"), ("R", "BOOL")), (("Q1", "BOOL"),)),
+          "RS": ((("S", "BOOL"), ("R1", "BOOL")), (("Q1", "BOOL"),))}
 STD_IO["TOF"] = STD_IO["TP"] = STD_IO["TON"]
 STD_IO["F_TRIG"] = STD_IO["R_TRIG"]
-STD_KINDS = ("TON", "TON", "TOF", "TP", "R_TRIG", "F_TRIG", "CTU", "CTD", "CTUD")
+STD_KINDS = ("TON", "TON", "TOF", "TP", "R_TRIG", "F_TRIG", "CTU", "CTD", "CTUD", "SR", "RS")
 COUNTER_TYPES = ("INT", "INT", "DINT", "LINT", "UDINT", "ULINT")
 
 
@@ -374,7 +376,7 @@ class Gen:
         if d <= 0:
             return self.leaf(t, sc, d)
         kinds = [self.leaf, self.arith, self.arith, self.div, self.mod, self.minmax, self.limit, self.sel,
-                 self.convert, self.call_func]
+                 self.convert, self.call_func, self.mux]
         if t in SIGNED:
             kinds += [self.neg, self.abs_]
         return self.rng.choice(kinds)(t, sc, d)
@@ -489,6 +491,26 @@ class Gen:
         ba, bb = as_type(a), as_type(b)
         return Ex(f"SEL({g.text}, {a.text}, {b.text})", t, min(ba[0], bb[0]), max(ba[1], bb[1]))
 
+    def mux(self, t: str, sc: Scope, d: int) -> Ex:
+        """MUX(K, IN0, ..): K an integer kept inside 0 .. n - 1 (a constant or a LIMIT); outside,
+        MatIEC's C returns an uninitialised value."""
+        args = [self.expr(t, sc, d - 1) for _ in range(self.rng.randint(2, 4))]
+        if all(a.literal for a in args):
+            args[0] = self.typed(args[0])
+        n = len(args)
+        if self.chance(0.25):
+            k = str(self.rng.randrange(n))
+        else:
+            kt = self.rng.choice(("INT", "INT", "DINT", "SINT", "UINT", "USINT", "UDINT"))
+            lo = "(-1)" if kt in SIGNED and self.chance(0.2) else "0"
+            e = self.typed(self.int_expr(kt, sc, min(d - 1, 2)))
+            k = f"LIMIT({lo}, {e.text}, {n - 1})"
+            if lo != "0":               # -1 .. n - 1, then MAX to 0: a K that came from below
+                k = f"MAX({k}, 0)"
+        bounds = [as_type(a) for a in args]
+        return Ex(f"MUX({k}, {', '.join(a.text for a in args)})", t, min(b[0] for b in bounds),
+                  max(b[1] for b in bounds))
+
     def convert(self, t: str, sc: Scope, d: int) -> Ex:
         src = self.rng.choice([s for s in ELEM if s != t])
         a = self.typed(self.expr(src, sc, d - 1))
@@ -529,9 +551,11 @@ class Gen:
         full = (-2**w, 2**w - 1) if t in IN_INT else INT_RANGE[t]
         if d <= 0:
             return self.leaf(t, sc, d)
-        pick = self.rng.randrange(8)
+        pick = self.rng.randrange(9)
         if pick == 0:
             return self.leaf(t, sc, d)
+        if pick == 8:
+            return self.mux(t, sc, d)
         if pick == 1:
             a, b = self.both(self.bits_expr(t, sc, d - 1), self.bits_expr(t, sc, d - 1))
             return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", t, *full)
@@ -578,7 +602,7 @@ class Gen:
         if d <= 0:
             return self.leaf(t, sc, d)
         kinds = [self.leaf, self.arith, self.arith, self.div, self.abs_, self.minmax, self.limit, self.sel,
-                 self.convert, self.sqrt, self.call_func]
+                 self.convert, self.sqrt, self.call_func, self.mux]
         return self.rng.choice(kinds)(t, sc, d)
 
     def sqrt(self, t: str, sc: Scope, d: int) -> Ex:
