@@ -57,9 +57,15 @@ WIDTH = {"BYTE": 8, "WORD": 16, "DWORD": 32, "LWORD": 64}
 IN_INT = ("SINT", "INT", "DINT", "USINT", "UINT", "BYTE", "WORD")   # C computes these in int (DINT: int32)
 WRAPS = ("UDINT", "ULINT", "DWORD", "LWORD")                        # unsigned int / long: wrap in C
 REALS = ("REAL", "LREAL")
+TIME_TO = ("SINT", "INT", "DINT", "LINT", "UINT", "UDINT", "ULINT")     # TIME_TO_x generated
 NUMERIC = ARITH + BITS + REALS
 ELEM = ("BOOL",) + NUMERIC
 RB = 1.0e6                  # every REAL / LREAL stored lies within +-RB
+TB = 5000                   # every TIME stored lies within +-TB ms
+TSUB = 499                  # TIME operands of + and - lie within +-TSUB ms (narrowed by LIMIT)
+# T#..ms literals MatIEC's __time_to_timespec makes exactly (its long double arithmetic truncates
+# T#1ms to 999999 ns, T#1010ms to 1.009999999 s: the soft PLC's TIME, integer ms, cannot follow)
+TIME_LITS = (0, 5, 10, 20, 30, 50, 100, 120, 150, 200, 240, 250, 300, 333, 450, 490, 499, 1000, 1500, 2500)
 RMAX = 1.0e30               # no REAL expression's bound passes this (its operands are narrowed first)
 # REAL -> integer is defined in C only where the value fits the destination
 FITS = {"SINT": (-120.0, 120.0), "INT": (-30000.0, 30000.0), "DINT": (-2.0e9, 2.0e9), "LINT": (-9.0e15, 9.0e15),
@@ -210,7 +216,7 @@ class Gen:
     # ------------------------------------------------------------ types
     def elem_type(self) -> str:
         return self.rng.choice(("BOOL", "BOOL", "INT", "INT", "DINT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL",
-                                "LREAL", "SINT", "USINT", "LINT", "ULINT", "BYTE", "DWORD", "LWORD"))
+                                "LREAL", "SINT", "USINT", "LINT", "ULINT", "BYTE", "DWORD", "LWORD", "TIME"))
 
     def any_type(self) -> Type:
         pick = self.rng.random()
@@ -223,7 +229,7 @@ class Gen:
     def gen_types(self) -> str:
         for _ in range(self.rng.randint(1, 3)):
             self.arrays.append(ArrT(self.fresh("T_A"), self.rng.choice(("INT", "DINT", "REAL", "BOOL", "UINT", "LREAL", "SINT", "BYTE",
-                                                                                "LINT", "DWORD")),
+                                                                                "LINT", "DWORD", "TIME")),
                                     self.rng.randint(2, 5)))
         for _ in range(self.rng.randint(1, 2)):
             fields: list[tuple[str, Union[str, ArrT, StructT]]] = []
@@ -298,6 +304,8 @@ class Gen:
             return self.bool_expr(sc, d)
         if t in REALS:
             return self.real_expr(t, sc, d)
+        if t == "TIME":
+            return self.time_expr(sc, d)
         if t in BITS:
             return self.bits_expr(t, sc, d)
         return self.int_expr(t, sc, d)
@@ -317,6 +325,8 @@ class Gen:
             return Ex(text, t, lo, hi)
         if t in REALS:
             return Ex(text, t, -RB, RB)
+        if t == "TIME":
+            return Ex(text, t, -TB, TB)
         return Ex(text, t)
 
     def leaf(self, t: str, sc: Scope, d: int) -> Ex:
@@ -330,6 +340,9 @@ class Gen:
         r = self.rng
         if t == "BOOL":
             return Ex(r.choice(("TRUE", "FALSE")), t)
+        if t == "TIME":
+            v = r.choice(TIME_LITS) * (-1 if r.random() < 0.25 else 1)
+            return Ex(f"T#{v}ms", t, v, v, const=True)
         if t in BITS:
             w = WIDTH[t]
             top = 2**w - 1
@@ -377,6 +390,8 @@ class Gen:
             return self.leaf(t, sc, d)
         kinds = [self.leaf, self.arith, self.arith, self.div, self.mod, self.minmax, self.limit, self.sel,
                  self.convert, self.call_func, self.mux]
+        if t in TIME_TO:
+            kinds.append(self.time_to)
         if t in SIGNED:
             kinds += [self.neg, self.abs_]
         return self.rng.choice(kinds)(t, sc, d)
@@ -542,6 +557,8 @@ class Gen:
             text = f"{f.name}({', '.join(f'{v.name} := {a.text}' for v, a in zip(f.inputs, args))})"
         if t in INT_RANGE:
             return Ex(text, t, *INT_RANGE[t])
+        if t == "TIME":
+            return Ex(text, t, -TB, TB)
         return Ex(text, t, -RB, RB) if t in REALS else Ex(text, t)
 
     def bits_expr(self, t: str, sc: Scope, d: int) -> Ex:
@@ -585,7 +602,7 @@ class Gen:
         if pick == 0:
             return self.leaf("BOOL", sc, d)
         if pick in (1, 2):
-            t = self.rng.choice(NUMERIC)
+            t = self.rng.choice(NUMERIC + ("TIME",))
             a, b = self.both(self.expr(t, sc, d - 1), self.expr(t, sc, d - 1))
             return Ex(f"({a.text} {self.rng.choice(('=', '<>', '<', '>', '<=', '>='))} {b.text})", "BOOL")
         if pick == 3:
@@ -602,7 +619,7 @@ class Gen:
         if d <= 0:
             return self.leaf(t, sc, d)
         kinds = [self.leaf, self.arith, self.arith, self.div, self.abs_, self.minmax, self.limit, self.sel,
-                 self.convert, self.sqrt, self.call_func, self.mux]
+                 self.convert, self.sqrt, self.call_func, self.mux, self.time_to]
         return self.rng.choice(kinds)(t, sc, d)
 
     def sqrt(self, t: str, sc: Scope, d: int) -> Ex:
@@ -611,10 +628,79 @@ class Gen:
         return Ex(f"SQRT(ABS({a.text}))", t, 0.0, m ** 0.5 + 1.0)
 
     def store(self, e: Ex, t: str) -> Ex:
-        """e as it may be stored: a REAL kept within +-RB."""
+        """e as it may be stored: a REAL kept within +-RB, a TIME within +-TB."""
         if t in REALS and (e.lo < -RB or e.hi > RB):
             return Ex(f"LIMIT({-RB!r}, {e.text}, {RB!r})", t, -RB, RB)
+        if t == "TIME" and (e.lo < -TB or e.hi > TB):
+            return Ex(f"LIMIT(T#-{TB}ms, {e.text}, T#{TB}ms)", t, -TB, TB)
         return e
+
+    # ------------------------------------------------------------ TIME
+    def time_expr(self, sc: Scope, d: int) -> Ex:
+        """TIME (bounds in ms): MatIEC's C holds a timespec (tv_sec, tv_nsec), the soft PLC integer ms."""
+        if d <= 0:
+            return self.leaf("TIME", sc, d)
+        kinds = [self.leaf, self.time_add, self.time_add, self.time_mul, self.time_div, self.minmax, self.limit,
+                 self.sel, self.mux, self.to_time, self.call_func]
+        return self.rng.choice(kinds)("TIME", sc, d)
+
+    def narrow_time(self, e: Ex, k: int) -> Ex:
+        if -k <= e.lo and e.hi <= k:
+            return e
+        return Ex(f"LIMIT(T#-{k}ms, {e.text}, T#{k}ms)", "TIME", max(e.lo, -k), min(e.hi, k))
+
+    def time_add(self, t: str, sc: Scope, d: int) -> Ex:
+        """a + b, a - b of operands within +-TSUB: tv_nsec's sum stays inside +-1e9 (MatIEC's
+        __normalize_timespec leaves a tv_nsec of exactly 1e9 as it is: T#500ms + T#500ms < T#1s)."""
+        a = self.narrow_time(self.time_expr(sc, d - 1), TSUB)
+        b = self.narrow_time(self.time_expr(sc, d - 1), TSUB)
+        if self.chance(0.5):
+            return Ex(f"({a.text} + {b.text})", t, a.lo + b.lo, a.hi + b.hi)
+        return Ex(f"({a.text} - {b.text})", t, a.lo - b.hi, a.hi - b.lo)
+
+    def factor(self, sc: Scope, d: int, m: int) -> tuple[str, int, int]:
+        """An integer within -m .. m (0 .. m unsigned): a constant or a LIMIT; its text and bounds."""
+        if self.chance(0.4):
+            v = self.rng.randint(-m, m)
+            return (f"({v})" if v < 0 else str(v)), v, v
+        kt = self.rng.choice(("INT", "INT", "DINT", "SINT", "UINT", "UDINT"))
+        e = self.typed(self.int_expr(kt, sc, min(d - 1, 1)))
+        lo = 0 if kt not in SIGNED else -m
+        return f"LIMIT({f'({lo})' if lo < 0 else lo}, {e.text}, {m})", lo, m
+
+    def time_mul(self, t: str, sc: Scope, d: int) -> Ex:
+        """a * k: MatIEC's __time_mul takes (int)(tv_nsec * k), defined while it fits an int:
+        a within +-TSUB, k within -4 .. 4 (tv_nsec * k < 2e9)."""
+        a = self.narrow_time(self.time_expr(sc, d - 1), TSUB)
+        k, klo, khi = self.factor(sc, d, 4)
+        p = [x * y for x in (a.lo, a.hi) for y in (klo, khi)]
+        return Ex(f"({a.text} * {k})", t, min(p), max(p))
+
+    def time_div(self, t: str, sc: Scope, d: int) -> Ex:
+        """(a * k1) / k2, k2 dividing k1 and |a * k1| < 1 s: MatIEC's __time_div divides in double
+        (tv_nsec / k2 + the seconds' fraction * 1e9), exact only for a whole multiple of k2 with no
+        seconds; the soft PLC divides integer ms (T#7ms / 2: MatIEC 3.5 ms, soft 3 ms)."""
+        k1, k2 = self.rng.choice(((2, 2), (3, 3), (4, 4), (4, 2), (2, 1), (3, 1)))
+        a = self.narrow_time(self.time_expr(sc, d - 1), 240)
+        m = max(abs(a.lo), abs(a.hi)) * k1 // k2
+        return Ex(f"(({a.text} * {k1}) / {k2})", t, -m if a.lo < 0 else 0, m if a.hi > 0 else 0)
+
+    def to_time(self, t: str, sc: Scope, d: int) -> Ex:
+        """X_TO_TIME of an integer: whole seconds (MatIEC's __int_to_time is {IN, 0})."""
+        it = self.rng.choice(("INT", "DINT", "SINT", "UDINT", "UINT", "LINT"))
+        e = self.typed(self.int_expr(it, sc, min(d - 1, 1)))
+        lo = 0 if it not in SIGNED else -5
+        return Ex(f"{it}_TO_TIME(LIMIT({f'({lo})' if lo < 0 else lo}, {e.text}, 5))", t, lo * 1000, 5000)
+
+    def time_to(self, t: str, sc: Scope, d: int) -> Ex:
+        """TIME_TO_X: whole seconds towards zero (an integer type), seconds as a double (REAL, LREAL)."""
+        a = self.time_expr(sc, d - 1)
+        if t in REALS:
+            return Ex(f"TIME_TO_{t}({a.text})", t, a.lo / 1000 - 1, a.hi / 1000 + 1)
+        lo, hi = int(a.lo / 1000), int(a.hi / 1000)
+        if t not in SIGNED and lo < 0:
+            lo, hi = INT_RANGE[t]
+        return Ex(f"TIME_TO_{t}({a.text})", t, lo, hi)
 
     # ------------------------------------------------------------ statements
     def stmts(self, sc: Scope, n: int, depth: int) -> list[str]:
@@ -870,7 +956,7 @@ class Gen:
         """VAR_GLOBALs, read and written by blocks (VAR_EXTERNAL) and the program."""
         for _ in range(self.rng.choice((0, 1, 2, 3))):
             t = self.any_type()
-            if isinstance(t, str) and t not in ("SINT", "USINT", "BYTE") and self.chance(0.4):
+            if isinstance(t, str) and t not in ("SINT", "USINT", "BYTE", "TIME") and self.chance(0.4):
                 at = self.rng.choice(("in", "out"))
                 init = self.maybe_init(t) if at == "out" else None
                 self.globals.append(Var(self.fresh("g"), t, writable=at == "out", init=init, at=at))
@@ -970,7 +1056,10 @@ class Gen:
                     n += 1
                     if n > 120:
                         return p
-                    p.out(self.fresh("o"), lt, tmpl.format(*idx))
+                    if lt == "TIME":          # no located TIME: its seconds as a double (tv_sec + tv_nsec / 1e9)
+                        p.out(self.fresh("o"), "LREAL", f"TIME_TO_LREAL({tmpl.format(*idx)})")
+                    else:
+                        p.out(self.fresh("o"), lt, tmpl.format(*idx))
         return p
 
 
