@@ -28,6 +28,12 @@ class Prog:
     globals: list[str] = field(default_factory=list)        # the CONFIGURATION's VAR_GLOBAL declarations
     body: list[str] = field(default_factory=list)
     inputs: dict[str, tuple[str, str]] = field(default_factory=dict)   # name -> (address, type)
+    # more tasks and PROGRAMs: (name, interval ms, priority) beside main_task (interval_ms, priority 0);
+    # other PROGRAM POUs' text, written after this one; the RESOURCE's instances (name, task, POU) in
+    # their order of declaration (by default instance0 WITH main_task alone)
+    tasks: list[tuple[str, int, int]] = field(default_factory=list)
+    programs: list[str] = field(default_factory=list)
+    instances: list[tuple[str, str, str]] = field(default_factory=list)
     _next: dict[str, int] = field(default_factory=lambda: {"IX": 0, "QX": 0, "W": 0, "D": 0, "L": 0})
 
     def _address(self, iec_type: str, direction: str) -> str:
@@ -84,10 +90,14 @@ class Prog:
             part = [d for d in self.globals if (" AT %" in d) == located]
             glob = "\n".join(f"    {d}" for d in part)
             glob_block += f"  VAR_GLOBAL\n{glob}\n  END_VAR\n" if part else ""
+        tasks = "".join(f"    TASK {n}(INTERVAL := T#{ms}ms, PRIORITY := {pr});\n" for n, ms, pr in self.tasks)
+        insts = "".join(f"    PROGRAM {n} WITH {t} : {pou};\n"
+                        for n, t, pou in self.instances or [("instance0", "main_task", self.name)])
+        others = "".join(f"\n{pou.rstrip()}\n" for pou in self.programs)
         return (f"PROGRAM {self.name}\n  VAR\n{decls}\n  END_VAR\n{const_block}{ext_block}{local_block}{body}\n"
-                f"END_PROGRAM\n\nCONFIGURATION Config0\n{glob_block}  RESOURCE Res0 ON PLC\n"
-                f"    TASK main_task(INTERVAL := T#{self.interval_ms}ms, PRIORITY := 0);\n"
-                f"    PROGRAM instance0 WITH main_task : {self.name};\n  END_RESOURCE\nEND_CONFIGURATION\n")
+                f"END_PROGRAM\n{others}\nCONFIGURATION Config0\n{glob_block}  RESOURCE Res0 ON PLC\n"
+                f"    TASK main_task(INTERVAL := T#{self.interval_ms}ms, PRIORITY := 0);\n{tasks}"
+                f"{insts}  END_RESOURCE\nEND_CONFIGURATION\n")
 
 
 def random_value(rng: random.Random, iec_type: str, real_range=(-1e4, 1e4)):

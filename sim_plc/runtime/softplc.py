@@ -2,8 +2,8 @@
 
 One tick of the virtual clock (tick = GCD of the task intervals) copies the
 input image into the located input variables, runs every program instance
-whose task is due (tasks by priority, programs in declaration order) and
-advances the clock.  Located outputs are read straight from their
+whose task is due (in the order the PROGRAMs are declared, as MatIEC's
+RES0_run__ does, whatever the tasks' priorities) and advances the clock.  Located outputs are read straight from their
 variables between scans, which is what OpenPLC's output image holds after a
 scan.  A run-time fault (division by zero, array index out of range) stops
 scanning like a PLC going to STOP: all %QX go FALSE and all %QW go 0, and
@@ -172,20 +172,20 @@ class SoftPLC(VirtualClock):
                     lines.append(f"        p{list(self.instances).index(owner)}.{attr} = IMG[{slot}]")
                 else:                                   # a located VAR_GLOBAL
                     lines.append(f"        G.{lv.path.upper()} = IMG[{slot}]")
-        by_task = sorted(self.model.tasks, key=lambda t: t.priority)
+        # MatIEC's RES0_run__ runs each due instance in the order the PROGRAMs are declared, whatever
+        # their tasks' priorities (a PLC with one scan thread): `if (SLOW) {...} if (FAST) {...}`
         any_prog = False
-        for task in by_task:
-            period = task.interval_ms // self.tick_ms
-            progs = [(i, inst) for i, inst in enumerate(self.model.instances) if inst.task is task]
-            if not progs:
+        prev_task = None
+        for i, inst in enumerate(self.model.instances):
+            if inst.task is None:
                 continue
-            ind = "        "
-            if period > 1:
-                lines.append(f"        if k % {period} == 0:")
-                ind += "    "
-            for i, inst in progs:
-                lines.append(f"{ind}B_{inst.pou.key}(p{i})")
-                any_prog = True
+            period = inst.task.interval_ms // self.tick_ms
+            if inst.task is not prev_task:
+                prev_task = inst.task
+                if period > 1:
+                    lines.append(f"        if k % {period} == 0:")
+            lines.append(f"{'            ' if period > 1 else '        '}B_{inst.pou.key}(p{i})")
+            any_prog = True
         if not any_prog:
             lines.append("        pass")
         self.ns["_IMAGE"] = self._image

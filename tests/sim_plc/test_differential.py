@@ -750,3 +750,23 @@ def test_a_for_loop_whose_variable_cannot_pass_its_end_wraps_as_c_does(openplc):
     p.out("o_k", "SINT", "k")
     domains = {"a": lambda rng: rng.randint(100, 127), "e": lambda rng: rng.choice([-128, -127, -126, -124])}
     assert_equal(run(openplc, p, 30, seed=23, domains=domains, p_change=0.5))
+
+
+def test_program_instances_run_in_their_order_of_declaration_whatever_the_priorities(openplc):
+    """MatIEC's RES0_run__ runs each due instance in the order the PROGRAMs are declared (`if (FAST)
+    {...} if (SLOW) {...} if (FAST) {...}`), not by task priority: the soft PLC ran the slow task's
+    instance (PRIORITY 0) before the fast one's (PRIORITY 1), so g := g + 1 and g := g * 2 came the
+    other way round on every third tick."""
+    p = Prog("order_a")
+    x = p.inp("x", "INT")
+    p.externals += ["g : INT;", "h : DINT;"]
+    p.globals += ["g : INT;", "h : DINT;"]
+    p.body += [f"g := g + 1 + {x} MOD 3;", "h := h * 3 + 1;"]
+    p.out("o_g", "INT", "g")
+    p.out("o_h", "DINT", "h")
+    p.programs.append("PROGRAM order_b\n  VAR_EXTERNAL g : INT; h : DINT; END_VAR\n  VAR n : INT; END_VAR\n"
+                      "  n := n + 1;\n  g := g * 2 - n;\n  h := h MOD 1000 - INT_TO_DINT(g);\nEND_PROGRAM\n")
+    p.tasks += [("slow", 30, 0), ("mid", 20, 2)]
+    p.instances += [("i1", "main_task", "order_a"), ("i2", "slow", "order_b"), ("i3", "main_task", "order_b"),
+                    ("i4", "mid", "order_b")]
+    assert_equal(run(openplc, p, 40, seed=31))
