@@ -248,11 +248,16 @@ class Bodies(CheckerState):
                     return ot
                 self.err(e.span, f"NOT needs BOOL or a bit string, not {type_name(ot)}")
                 return None
-            if isinstance(ot, Elem) and ot.category in ("INT", "REAL", "TIME") and (ot.signed or ot.category != "INT"):
+            if isinstance(ot, Elem) and ot.category in ("INT", "REAL") and (ot.signed or ot.category != "INT"):
                 return ot
+            if isinstance(ot, Elem) and ot.category == "TIME":
+                # iec2c writes C's '-' of the timespec struct, which g++ refuses (no operator-)
+                self.err(e.span, f"unary - of {type_name(ot)}: OpenPLC's C build has no '-' of a TIME; "
+                                 f"write T#0s - t, or a negative literal (T#-5ms)")
+                return None
             if isinstance(ot, Elem) and ot.category in ("INT", "BIT"):
                 self.err(e.span, f"unary - of {type_name(ot)}: MatIEC takes '-' for the signed types only "
-                                 f"(SINT, INT, DINT, LINT, REAL, LREAL, TIME)")
+                                 f"(SINT, INT, DINT, LINT, REAL, LREAL)")
                 return None
             self.err(e.span, f"unary {e.op} needs a number, not {type_name(ot)}")
             return None

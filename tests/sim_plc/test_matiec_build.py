@@ -314,6 +314,8 @@ REFUSED_BY_BOTH = {
     "VAR_TEMP ARRAY": ("  tarr[1] := 1; x := tarr[1];\n", "4:12", "VAR_TEMP tarr : ARRAY[1..3] OF INT: MatIEC's C"),
     "VAR_TEMP STRUCT": ("  trec.a := 1; x := trec.a;\n", "4:12", "VAR_TEMP trec : T_Rec: MatIEC's C"),
     "FUNCTION ARRAY input": ("  x := F_Sum(a := arr);\n", "4:14", "input a of FUNCTION F_Sum is an ARRAY"),
+    "negated TIME": ("  tm := -tm;\n", "4:9", "unary - of TIME: OpenPLC's C build has no '-' of a TIME"),
+    "negated TIME literal": ("  tm := -T#20ms;\n", "4:9", "unary - of TIME"),
 }
 TEMPS = {"VAR_TEMP initial value": "t : INT := 5;", "VAR_TEMP ARRAY": "tarr : ARRAY [1..3] OF INT;",
          "VAR_TEMP STRUCT": "trec : T_Rec;"}
@@ -326,7 +328,7 @@ def _check_program(body: str, temps: str = "") -> str:
     """CHECK_HEAD, then a program: its line 4 is the VAR_TEMP block (if any) and then the body."""
     temp_block = f"  VAR_TEMP {temps} END_VAR\n" if temps else ""
     return (CHECK_HEAD + "PROGRAM demo\n  VAR x AT %MW0 : INT; END_VAR\n"
-            "  VAR c : BOOL; arr : ARRAY [1..3] OF INT; rec : T_Rec; END_VAR\n"
+            "  VAR c : BOOL; arr : ARRAY [1..3] OF INT; rec : T_Rec; tm : TIME; END_VAR\n"
             f"{temp_block}{body}END_PROGRAM\n" + CONFIG.format(prog="demo"))
 
 
@@ -344,9 +346,11 @@ def test_what_openplcs_build_refuses_the_checker_refuses(openplc, tmp_path, case
 
 def test_their_neighbours_that_openplcs_build_accepts_the_checker_accepts(openplc, tmp_path):
     """An elementary VAR_TEMP without an initial value, a FUNCTION's STRUCT input, a FUNCTION with an
-    ARRAY input that is declared and not called, each statement list with a statement."""
+    ARRAY input that is declared and not called, each statement list with a statement, a TIME
+    subtracted from T#0s and a negative TIME literal (a unary - of a TIME g++ refuses)."""
     text = _check_program("  t := 2; x := t + F_Rec(r := rec);\n  IF c THEN x := 1; ELSE x := 2; END_IF;\n"
-                          "  FOR t := 1 TO 3 DO x := x + 1; END_FOR;\n  REPEAT x := x - 1; UNTIL x < 5 END_REPEAT;\n",
+                          "  FOR t := 1 TO 3 DO x := x + 1; END_FOR;\n  REPEAT x := x - 1; UNTIL x < 5 END_REPEAT;\n"
+                          "  tm := T#0s - tm; tm := T#-20ms;\n",
                           "t : INT;")
     cbuild.openplc_build(openplc, text, tmp_path)
     check(parse_text(text, "f.st"))
