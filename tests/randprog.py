@@ -799,7 +799,13 @@ class Gen:
         assert isinstance(kt, str)
         n = self.rng.choice([a.n for a in self.arrays] + [3, 4])
         style = self.rng.randrange(5)
-        if style == 0:                                  # constant bounds
+        if kt in UNSIGNED:                              # counting up, constant bounds inside the type
+            lo = self.rng.choice((0, 1, 1, 1, 2, 10, 200))
+            hi = lo + self.rng.randint(0, 4) if lo != 1 else n
+            step = self.rng.choice((1, 1, 2, 3))
+            by = f" BY {step}" if step != 1 or self.chance(0.3) else ""
+            head, bound = f"FOR {k} := {lo} TO {hi}{by} DO", (lo, hi)
+        elif style == 0:                                  # constant bounds
             head, bound = f"FOR {k} := 1 TO {n} DO", (1, n)
         elif style == 1:                                # downwards
             head, bound = f"FOR {k} := {n} TO 1 BY -1 DO", (1, n)
@@ -927,7 +933,8 @@ class Gen:
         for prefix, free, count in (("k", sc.loop_free, 3), ("c", sc.counters_free, 2)):
             for _ in range(count):
                 name = self.fresh(prefix)
-                t = self.rng.choice(("INT", "INT", "INT", "SINT", "DINT", "LINT")) if prefix == "k" else "INT"
+                t = (self.rng.choice(("INT", "INT", "INT", "SINT", "DINT", "LINT", "USINT", "UINT", "UDINT", "ULINT"))
+                     if prefix == "k" else "INT")
                 free.append(name)
                 sc.vars.append(Var(name, t, writable=False))
                 decls.append(f"{name} : {t};")
