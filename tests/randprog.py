@@ -6,25 +6,39 @@ a PROGRAM whose inputs and outputs are located through diffprog.Prog) and its lo
 diffprog.random_trace. What a program may hold: FUNCTION_BLOCKs with VAR_INPUT / VAR_OUTPUT /
 VAR_IN_OUT / VAR / VAR_TEMP of elementary types, ARRAY [1..n] and STRUCT types (declared in TYPE),
 VAR_GLOBALs of the CONFIGURATION read and written through VAR_EXTERNAL by blocks and the program,
-nested instances and the standard blocks (TON, TOF, TP, R_TRIG, F_TRIG, CTU / CTD / CTUD and their
-_DINT / _LINT / _UDINT / _ULINT forms), calls giving some inputs and not others, outputs taken by `=>`
+nested instances and the standard blocks (TON, TOF, TP, R_TRIG, F_TRIG, SR, RS, CTU / CTD / CTUD and
+their _DINT / _LINT / _UDINT / _ULINT forms), calls giving some inputs and not others, outputs taken by `=>`
 and read as `inst.out`, inputs assigned from outside (`inst.x := ...`); FUNCTIONs; IF, CASE, FOR
-(constant and variable bounds, steps 1, 2 and -1), WHILE and REPEAT with counters, EXIT, RETURN;
-MIN, MAX, LIMIT, ABS, SEL, SQRT; NOT / AND / OR / XOR and SHL / SHR / ROL / ROR on BYTE, WORD,
-DWORD and LWORD; conversions X_TO_Y between BOOL, SINT, INT, DINT, LINT, USINT, UINT, UDINT, ULINT,
-BYTE, WORD, DWORD, LWORD, REAL and LREAL.
+(constant and variable bounds, steps 1, 2 and -1; a USINT / UINT / UDINT / ULINT variable counting
+up between constants, steps 1 to 3), WHILE and REPEAT with counters, EXIT, RETURN; MIN, MAX, LIMIT,
+ABS, SEL, MUX, SQRT; NOT / AND / OR / XOR and SHL / SHR / ROL / ROR on BYTE, WORD, DWORD and LWORD;
+conversions X_TO_Y between BOOL, SINT, INT, DINT, LINT, USINT, UINT, UDINT, ULINT, BYTE, WORD,
+DWORD, LWORD, REAL and LREAL; TIME variables, fields, elements, inputs, outputs and function
+results, T#..ms literals, TIME + TIME, TIME - TIME, TIME * an integer, (TIME * k1) / k2,
+comparisons, MIN / MAX / LIMIT / SEL / MUX of TIMEs, X_TO_TIME of integers and TIME_TO_X to
+integers, REAL and LREAL. With probability 0.4 (tasks=True, drawn from a Random of its own) a second
+PROGRAM without located variables reads and writes the globals from one or two instances, on one
+to three tasks of 10 to 50 ms and priorities 0 to 3, the instances declared in a random order.
 
 What keeps C defined: every expression carries the bounds of its value as C computes it (SINT,
 INT, USINT, UINT, BYTE and WORD in C's int, stored truncated to their type; DINT in int32, LINT in
 int64; UDINT and DWORD in unsigned int, ULINT and LWORD in unsigned long, which wrap); an operation
 whose result could leave what C computes it in is given operands narrowed by LIMIT first. NOT of a
 BYTE or WORD is ~ of an int (negative); a shift is by less than the width, and ROL / ROR of a DWORD
-or LWORD by at least 1 (MatIEC's C shifts by the width minus N too). Divisors are positive or a
+or LWORD by at least 1 (MatIEC's C shifts by the width minus N too). MUX's K is a constant or a
+LIMIT into 0 .. n - 1 (outside, MatIEC's C returns an uninitialised value). Divisors are positive or a
 constant below -1, array indexes are a constant, a LIMIT into the array's bounds or a FOR variable
 whose bounds lie inside them, loops have constant or LIMITed bounds or a counter, REAL to integer
 conversions take values inside the destination (a LIMIT where needed), and every REAL or LREAL
 stored lies within +-RB (a LIMIT where the value could exceed it), so no sum or product reaches
-infinity or NaN. Counters count only below PV and above 0, so their CV never overflows. Internal
+infinity or NaN. Counters count only below PV and above 0, so their CV never overflows. TIME
+(MatIEC's C: a timespec of tv_sec and tv_nsec; the soft PLC: integer ms) keeps to where the two
+agree: literals are T#..ms values MatIEC's long double __time_to_timespec makes exactly (not
+T#1ms: 999999 ns), every TIME stored lies within +-TB ms, the operands of + and - within +-499 ms
+(a tv_nsec sum of exactly 1e9 is left unnormalised: T#500ms + T#500ms < T#1s in MatIEC), TIME * k
+takes |k| <= 4 (MatIEC's (int)(tv_nsec * k) must fit an int), and a division is (a * k1) / k2 with
+k2 dividing k1 and |a * k1| < 1 s (MatIEC divides in double, to the ns: T#7ms / 2 is 3.5 ms there);
+no TIME * REAL, no REAL_TO_TIME (the same: ns against ms). Internal
 state shows: each block copies its locals, externals, loop variables and nested instances' outputs
 into dbg outputs at the start of its body, and the program puts every elementary leaf it can reach
 (variables, globals, array elements, struct fields, instance members) on a located output at the
@@ -1070,6 +1084,21 @@ class Gen:
         return p
 
 
+    def gen_aux(self, name: str) -> str:
+        """A second PROGRAM, without located variables (so it may have two instances), that reads and
+        writes the globals (which the main program puts on located outputs) on tasks of its own."""
+        local = [Var(self.fresh("v"), t, init=self.maybe_init(t)) for t in
+                 (self.any_type() for _ in range(self.rng.randint(1, 4)))]
+        sc = Scope("PROGRAM", local, funcs=list(self.funcs))
+        decls = [self.var_decl(v) for v in local]
+        ext = self.externals(sc, 1.0)
+        self.loop_vars(sc, decls)
+        self.instances(sc, decls, 2)
+        body = self.with_calls(sc, [self.stmt(sc, 2) for _ in range(self.rng.randint(2, 6))])
+        return "\n".join([f"PROGRAM {name}", *section("VAR_EXTERNAL", ext), *section("VAR", decls),
+                          *indent(body), "END_PROGRAM", ""])
+
+
 def type_name(t: Type) -> str:
     return t if isinstance(t, str) else t.name
 
@@ -1102,8 +1131,9 @@ class _Without(random.Random):
         return super().choice(kept if kept else seq)
 
 
-def generate(seed: int, without: tuple[str, ...] = ()) -> RandomProgram:
-    """without: elementary types the program must not use (the numba engine's test: ULINT, LWORD)."""
+def generate(seed: int, without: tuple[str, ...] = (), tasks: bool = True) -> RandomProgram:
+    """without: elementary types the program must not use (the numba engine's test: ULINT, LWORD);
+    tasks=False: one task and one PROGRAM instance, always."""
     g = Gen(_Without(seed, frozenset(without)) if without else random.Random(seed))
     parts = [g.gen_types()]
     g.gen_globals()
@@ -1111,7 +1141,27 @@ def generate(seed: int, without: tuple[str, ...] = ()) -> RandomProgram:
         parts.append(g.gen_func())
     for _ in range(g.rng.randint(1, 3)):
         parts.append(g.gen_fb())
+    # several tasks and PROGRAM instances, drawn from a Random of their own (the rest of the program
+    # is what it was without them)
+    ta = _Without(seed * 7919 + 17, frozenset(without))
+    multi = ta.random() < 0.4 and tasks
+    if multi and not [v for v in g.globals if v.writable]:
+        g.globals.append(Var(g.fresh("g"), g.rng.choice(("INT", "DINT", "REAL")), init=None))
     prog = g.gen_program(seed)
+    if multi:
+        aux = Gen(ta)
+        aux.arrays, aux.structs, aux.funcs, aux.fbs, aux.globals, aux.n = g.arrays, g.structs, g.funcs, g.fbs, \
+            g.globals, g.n
+        prog.interval_ms = ta.choice((10, 10, 20))
+        prog.programs.append(aux.gen_aux(f"aux{seed}"))
+        tasks = [("main_task", prog.interval_ms)]
+        for j in range(ta.randint(1, 2)):
+            prog.tasks.append((f"task{j + 1}", ta.choice((10, 20, 30, 50)), ta.randint(0, 3)))
+            tasks.append((prog.tasks[-1][0], prog.tasks[-1][1]))
+        insts = [("instance0", "main_task", prog.name)]
+        insts += [(f"aux_{j + 1}", ta.choice(tasks)[0], f"aux{seed}") for j in range(ta.randint(1, 2))]
+        ta.shuffle(insts)
+        prog.instances = insts
     return RandomProgram(seed, "\n".join(parts) + "\n" + prog.text(), prog)
 
 
