@@ -1,8 +1,9 @@
 """Random programs against MatIEC: each seed of tests/randprog.py gives a program (blocks with
 inputs, outputs, in-outs and locals of elementary types from SINT to LWORD, ARRAY and STRUCT
-types, nested instances, timers, edges and counters, globals through VAR_EXTERNAL, functions,
-loops, CASE, EXIT, RETURN) and a random trace of its located inputs; the soft
-PLC must match MatIEC's C on every located variable after every scan, bit for bit.
+types, nested instances, timers, edges, counters, SR / RS, globals through VAR_EXTERNAL, functions,
+loops, CASE, EXIT, RETURN, MUX, TIME arithmetic, and in some a second PROGRAM on tasks of its own)
+and a random trace of its located inputs; the soft PLC must match MatIEC's C on every located
+variable after every scan, bit for bit.
 
 To hunt over more seeds: `PYTHONPATH=. python tests/randprog.py FIRST LAST [NSCANS]`.
 """
