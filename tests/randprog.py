@@ -6,25 +6,39 @@ a PROGRAM whose inputs and outputs are located through diffprog.Prog) and its lo
 diffprog.random_trace. What a program may hold: FUNCTION_BLOCKs with VAR_INPUT / VAR_OUTPUT /
 VAR_IN_OUT / VAR / VAR_TEMP of elementary types, ARRAY [1..n] and STRUCT types (declared in TYPE),
 VAR_GLOBALs of the CONFIGURATION read and written through VAR_EXTERNAL by blocks and the program,
-nested instances and the standard blocks (TON, TOF, TP, R_TRIG, F_TRIG, CTU / CTD / CTUD and their
-_DINT / _LINT / _UDINT / _ULINT forms), calls giving some inputs and not others, outputs taken by `=>`
+nested instances and the standard blocks (TON, TOF, TP, R_TRIG, F_TRIG, SR, RS, CTU / CTD / CTUD and
+their _DINT / _LINT / _UDINT / _ULINT forms), calls giving some inputs and not others, outputs taken by `=>`
 and read as `inst.out`, inputs assigned from outside (`inst.x := ...`); FUNCTIONs; IF, CASE, FOR
-(constant and variable bounds, steps 1, 2 and -1), WHILE and REPEAT with counters, EXIT, RETURN;
-MIN, MAX, LIMIT, ABS, SEL, SQRT; NOT / AND / OR / XOR and SHL / SHR / ROL / ROR on BYTE, WORD,
-DWORD and LWORD; conversions X_TO_Y between BOOL, SINT, INT, DINT, LINT, USINT, UINT, UDINT, ULINT,
-BYTE, WORD, DWORD, LWORD, REAL and LREAL.
+(constant and variable bounds, steps 1, 2 and -1; a USINT / UINT / UDINT / ULINT variable counting
+up between constants, steps 1 to 3), WHILE and REPEAT with counters, EXIT, RETURN; MIN, MAX, LIMIT,
+ABS, SEL, MUX, SQRT; NOT / AND / OR / XOR and SHL / SHR / ROL / ROR on BYTE, WORD, DWORD and LWORD;
+conversions X_TO_Y between BOOL, SINT, INT, DINT, LINT, USINT, UINT, UDINT, ULINT, BYTE, WORD,
+DWORD, LWORD, REAL and LREAL; TIME variables, fields, elements, inputs, outputs and function
+results, T#..ms literals, TIME + TIME, TIME - TIME, TIME * an integer, (TIME * k1) / k2,
+comparisons, MIN / MAX / LIMIT / SEL / MUX of TIMEs, X_TO_TIME of integers and TIME_TO_X to
+integers, REAL and LREAL. With probability 0.4 (tasks=True, drawn from a Random of its own) a second
+PROGRAM without located variables reads and writes the globals from one or two instances, on one
+to three tasks of 10 to 50 ms and priorities 0 to 3, the instances declared in a random order.
 
 What keeps C defined: every expression carries the bounds of its value as C computes it (SINT,
 INT, USINT, UINT, BYTE and WORD in C's int, stored truncated to their type; DINT in int32, LINT in
 int64; UDINT and DWORD in unsigned int, ULINT and LWORD in unsigned long, which wrap); an operation
 whose result could leave what C computes it in is given operands narrowed by LIMIT first. NOT of a
 BYTE or WORD is ~ of an int (negative); a shift is by less than the width, and ROL / ROR of a DWORD
-or LWORD by at least 1 (MatIEC's C shifts by the width minus N too). Divisors are positive or a
+or LWORD by at least 1 (MatIEC's C shifts by the width minus N too). MUX's K is a constant or a
+LIMIT into 0 .. n - 1 (outside, MatIEC's C returns an uninitialised value). Divisors are positive or a
 constant below -1, array indexes are a constant, a LIMIT into the array's bounds or a FOR variable
 whose bounds lie inside them, loops have constant or LIMITed bounds or a counter, REAL to integer
 conversions take values inside the destination (a LIMIT where needed), and every REAL or LREAL
 stored lies within +-RB (a LIMIT where the value could exceed it), so no sum or product reaches
-infinity or NaN. Counters count only below PV and above 0, so their CV never overflows. Internal
+infinity or NaN. Counters count only below PV and above 0, so their CV never overflows. TIME
+(MatIEC's C: a timespec of tv_sec and tv_nsec; the soft PLC: integer ms) keeps to where the two
+agree: literals are T#..ms values MatIEC's long double __time_to_timespec makes exactly (not
+T#1ms: 999999 ns), every TIME stored lies within +-TB ms, the operands of + and - within +-499 ms
+(a tv_nsec sum of exactly 1e9 is left unnormalised: T#500ms + T#500ms < T#1s in MatIEC), TIME * k
+takes |k| <= 4 (MatIEC's (int)(tv_nsec * k) must fit an int), and a division is (a * k1) / k2 with
+k2 dividing k1 and |a * k1| < 1 s (MatIEC divides in double, to the ns: T#7ms / 2 is 3.5 ms there);
+no TIME * REAL, no REAL_TO_TIME (the same: ns against ms). Internal
 state shows: each block copies its locals, externals, loop variables and nested instances' outputs
 into dbg outputs at the start of its body, and the program puts every elementary leaf it can reach
 (variables, globals, array elements, struct fields, instance members) on a located output at the
@@ -57,9 +71,15 @@ WIDTH = {"BYTE": 8, "WORD": 16, "DWORD": 32, "LWORD": 64}
 IN_INT = ("SINT", "INT", "DINT", "USINT", "UINT", "BYTE", "WORD")   # C computes these in int (DINT: int32)
 WRAPS = ("UDINT", "ULINT", "DWORD", "LWORD")                        # unsigned int / long: wrap in C
 REALS = ("REAL", "LREAL")
+TIME_TO = ("SINT", "INT", "DINT", "LINT", "UINT", "UDINT", "ULINT")     # TIME_TO_x generated
 NUMERIC = ARITH + BITS + REALS
 ELEM = ("BOOL",) + NUMERIC
 RB = 1.0e6                  # every REAL / LREAL stored lies within +-RB
+TB = 5000                   # every TIME stored lies within +-TB ms
+TSUB = 499                  # TIME operands of + and - lie within +-TSUB ms (narrowed by LIMIT)
+# T#..ms literals MatIEC's __time_to_timespec makes exactly (its long double arithmetic truncates
+# T#1ms to 999999 ns, T#1010ms to 1.009999999 s: the soft PLC's TIME, integer ms, cannot follow)
+TIME_LITS = (0, 5, 10, 20, 30, 50, 100, 120, 150, 200, 240, 250, 300, 333, 450, 490, 499, 1000, 1500, 2500)
 RMAX = 1.0e30               # no REAL expression's bound passes this (its operands are narrowed first)
 # REAL -> integer is defined in C only where the value fits the destination
 FITS = {"SINT": (-120.0, 120.0), "INT": (-30000.0, 30000.0), "DINT": (-2.0e9, 2.0e9), "LINT": (-9.0e15, 9.0e15),
@@ -71,10 +91,12 @@ STD_IO = {"TON": ((("IN", "BOOL"), ("PT", "TIME")), (("Q", "BOOL"), ("ET", "TIME
           "CTU": ((("CU", "BOOL"), ("R", "BOOL"), ("PV", "INT")), (("Q", "BOOL"), ("CV", "INT"))),
           "CTD": ((("CD", "BOOL"), ("LD", "BOOL"), ("PV", "INT")), (("Q", "BOOL"), ("CV", "INT"))),
           "CTUD": ((("CU", "BOOL"), ("CD", "BOOL"), ("R", "BOOL"), ("LD", "BOOL"), ("PV", "INT")),
-                   (("QU", "BOOL"), ("QD", "BOOL"), ("CV", "INT")))}
+                   (("QU", "BOOL"), ("QD", "BOOL"), ("CV", "INT"))),
+          "SR": ((("S1", "BOOL"), ("R", "BOOL")), (("Q1", "BOOL"),)),
+          "RS": ((("S", "BOOL"), ("R1", "BOOL")), (("Q1", "BOOL"),))}
 STD_IO["TOF"] = STD_IO["TP"] = STD_IO["TON"]
 STD_IO["F_TRIG"] = STD_IO["R_TRIG"]
-STD_KINDS = ("TON", "TON", "TOF", "TP", "R_TRIG", "F_TRIG", "CTU", "CTD", "CTUD")
+STD_KINDS = ("TON", "TON", "TOF", "TP", "R_TRIG", "F_TRIG", "CTU", "CTD", "CTUD", "SR", "RS")
 COUNTER_TYPES = ("INT", "INT", "DINT", "LINT", "UDINT", "ULINT")
 
 
@@ -208,7 +230,7 @@ class Gen:
     # ------------------------------------------------------------ types
     def elem_type(self) -> str:
         return self.rng.choice(("BOOL", "BOOL", "INT", "INT", "DINT", "DINT", "UINT", "UDINT", "WORD", "REAL", "REAL",
-                                "LREAL", "SINT", "USINT", "LINT", "ULINT", "BYTE", "DWORD", "LWORD"))
+                                "LREAL", "SINT", "USINT", "LINT", "ULINT", "BYTE", "DWORD", "LWORD", "TIME"))
 
     def any_type(self) -> Type:
         pick = self.rng.random()
@@ -221,7 +243,7 @@ class Gen:
     def gen_types(self) -> str:
         for _ in range(self.rng.randint(1, 3)):
             self.arrays.append(ArrT(self.fresh("T_A"), self.rng.choice(("INT", "DINT", "REAL", "BOOL", "UINT", "LREAL", "SINT", "BYTE",
-                                                                                "LINT", "DWORD")),
+                                                                                "LINT", "DWORD", "TIME")),
                                     self.rng.randint(2, 5)))
         for _ in range(self.rng.randint(1, 2)):
             fields: list[tuple[str, Union[str, ArrT, StructT]]] = []
@@ -296,6 +318,8 @@ class Gen:
             return self.bool_expr(sc, d)
         if t in REALS:
             return self.real_expr(t, sc, d)
+        if t == "TIME":
+            return self.time_expr(sc, d)
         if t in BITS:
             return self.bits_expr(t, sc, d)
         return self.int_expr(t, sc, d)
@@ -315,6 +339,8 @@ class Gen:
             return Ex(text, t, lo, hi)
         if t in REALS:
             return Ex(text, t, -RB, RB)
+        if t == "TIME":
+            return Ex(text, t, -TB, TB)
         return Ex(text, t)
 
     def leaf(self, t: str, sc: Scope, d: int) -> Ex:
@@ -328,6 +354,9 @@ class Gen:
         r = self.rng
         if t == "BOOL":
             return Ex(r.choice(("TRUE", "FALSE")), t)
+        if t == "TIME":
+            v = r.choice(TIME_LITS) * (-1 if r.random() < 0.25 else 1)
+            return Ex(f"T#{v}ms", t, v, v, const=True)
         if t in BITS:
             w = WIDTH[t]
             top = 2**w - 1
@@ -374,7 +403,9 @@ class Gen:
         if d <= 0:
             return self.leaf(t, sc, d)
         kinds = [self.leaf, self.arith, self.arith, self.div, self.mod, self.minmax, self.limit, self.sel,
-                 self.convert, self.call_func]
+                 self.convert, self.call_func, self.mux]
+        if t in TIME_TO:
+            kinds.append(self.time_to)
         if t in SIGNED:
             kinds += [self.neg, self.abs_]
         return self.rng.choice(kinds)(t, sc, d)
@@ -489,6 +520,26 @@ class Gen:
         ba, bb = as_type(a), as_type(b)
         return Ex(f"SEL({g.text}, {a.text}, {b.text})", t, min(ba[0], bb[0]), max(ba[1], bb[1]))
 
+    def mux(self, t: str, sc: Scope, d: int) -> Ex:
+        """MUX(K, IN0, ..): K an integer kept inside 0 .. n - 1 (a constant or a LIMIT); outside,
+        MatIEC's C returns an uninitialised value."""
+        args = [self.expr(t, sc, d - 1) for _ in range(self.rng.randint(2, 4))]
+        if all(a.literal for a in args):
+            args[0] = self.typed(args[0])
+        n = len(args)
+        if self.chance(0.25):
+            k = str(self.rng.randrange(n))
+        else:
+            kt = self.rng.choice(("INT", "INT", "DINT", "SINT", "UINT", "USINT", "UDINT"))
+            lo = "(-1)" if kt in SIGNED and self.chance(0.2) else "0"
+            e = self.typed(self.int_expr(kt, sc, min(d - 1, 2)))
+            k = f"LIMIT({lo}, {e.text}, {n - 1})"
+            if lo != "0":               # -1 .. n - 1, then MAX to 0: a K that came from below
+                k = f"MAX({k}, 0)"
+        bounds = [as_type(a) for a in args]
+        return Ex(f"MUX({k}, {', '.join(a.text for a in args)})", t, min(b[0] for b in bounds),
+                  max(b[1] for b in bounds))
+
     def convert(self, t: str, sc: Scope, d: int) -> Ex:
         src = self.rng.choice([s for s in ELEM if s != t])
         a = self.typed(self.expr(src, sc, d - 1))
@@ -520,6 +571,8 @@ class Gen:
             text = f"{f.name}({', '.join(f'{v.name} := {a.text}' for v, a in zip(f.inputs, args))})"
         if t in INT_RANGE:
             return Ex(text, t, *INT_RANGE[t])
+        if t == "TIME":
+            return Ex(text, t, -TB, TB)
         return Ex(text, t, -RB, RB) if t in REALS else Ex(text, t)
 
     def bits_expr(self, t: str, sc: Scope, d: int) -> Ex:
@@ -529,9 +582,11 @@ class Gen:
         full = (-2**w, 2**w - 1) if t in IN_INT else INT_RANGE[t]
         if d <= 0:
             return self.leaf(t, sc, d)
-        pick = self.rng.randrange(8)
+        pick = self.rng.randrange(9)
         if pick == 0:
             return self.leaf(t, sc, d)
+        if pick == 8:
+            return self.mux(t, sc, d)
         if pick == 1:
             a, b = self.both(self.bits_expr(t, sc, d - 1), self.bits_expr(t, sc, d - 1))
             return Ex(f"({a.text} {self.rng.choice(('AND', 'OR', 'XOR'))} {b.text})", t, *full)
@@ -561,7 +616,7 @@ class Gen:
         if pick == 0:
             return self.leaf("BOOL", sc, d)
         if pick in (1, 2):
-            t = self.rng.choice(NUMERIC)
+            t = self.rng.choice(NUMERIC + ("TIME",))
             a, b = self.both(self.expr(t, sc, d - 1), self.expr(t, sc, d - 1))
             return Ex(f"({a.text} {self.rng.choice(('=', '<>', '<', '>', '<=', '>='))} {b.text})", "BOOL")
         if pick == 3:
@@ -578,7 +633,7 @@ class Gen:
         if d <= 0:
             return self.leaf(t, sc, d)
         kinds = [self.leaf, self.arith, self.arith, self.div, self.abs_, self.minmax, self.limit, self.sel,
-                 self.convert, self.sqrt, self.call_func]
+                 self.convert, self.sqrt, self.call_func, self.mux, self.time_to]
         return self.rng.choice(kinds)(t, sc, d)
 
     def sqrt(self, t: str, sc: Scope, d: int) -> Ex:
@@ -587,10 +642,79 @@ class Gen:
         return Ex(f"SQRT(ABS({a.text}))", t, 0.0, m ** 0.5 + 1.0)
 
     def store(self, e: Ex, t: str) -> Ex:
-        """e as it may be stored: a REAL kept within +-RB."""
+        """e as it may be stored: a REAL kept within +-RB, a TIME within +-TB."""
         if t in REALS and (e.lo < -RB or e.hi > RB):
             return Ex(f"LIMIT({-RB!r}, {e.text}, {RB!r})", t, -RB, RB)
+        if t == "TIME" and (e.lo < -TB or e.hi > TB):
+            return Ex(f"LIMIT(T#-{TB}ms, {e.text}, T#{TB}ms)", t, -TB, TB)
         return e
+
+    # ------------------------------------------------------------ TIME
+    def time_expr(self, sc: Scope, d: int) -> Ex:
+        """TIME (bounds in ms): MatIEC's C holds a timespec (tv_sec, tv_nsec), the soft PLC integer ms."""
+        if d <= 0:
+            return self.leaf("TIME", sc, d)
+        kinds = [self.leaf, self.time_add, self.time_add, self.time_mul, self.time_div, self.minmax, self.limit,
+                 self.sel, self.mux, self.to_time, self.call_func]
+        return self.rng.choice(kinds)("TIME", sc, d)
+
+    def narrow_time(self, e: Ex, k: int) -> Ex:
+        if -k <= e.lo and e.hi <= k:
+            return e
+        return Ex(f"LIMIT(T#-{k}ms, {e.text}, T#{k}ms)", "TIME", max(e.lo, -k), min(e.hi, k))
+
+    def time_add(self, t: str, sc: Scope, d: int) -> Ex:
+        """a + b, a - b of operands within +-TSUB: tv_nsec's sum stays inside +-1e9 (MatIEC's
+        __normalize_timespec leaves a tv_nsec of exactly 1e9 as it is: T#500ms + T#500ms < T#1s)."""
+        a = self.narrow_time(self.time_expr(sc, d - 1), TSUB)
+        b = self.narrow_time(self.time_expr(sc, d - 1), TSUB)
+        if self.chance(0.5):
+            return Ex(f"({a.text} + {b.text})", t, a.lo + b.lo, a.hi + b.hi)
+        return Ex(f"({a.text} - {b.text})", t, a.lo - b.hi, a.hi - b.lo)
+
+    def factor(self, sc: Scope, d: int, m: int) -> tuple[str, int, int]:
+        """An integer within -m .. m (0 .. m unsigned): a constant or a LIMIT; its text and bounds."""
+        if self.chance(0.4):
+            v = self.rng.randint(-m, m)
+            return (f"({v})" if v < 0 else str(v)), v, v
+        kt = self.rng.choice(("INT", "INT", "DINT", "SINT", "UINT", "UDINT"))
+        e = self.typed(self.int_expr(kt, sc, min(d - 1, 1)))
+        lo = 0 if kt not in SIGNED else -m
+        return f"LIMIT({f'({lo})' if lo < 0 else lo}, {e.text}, {m})", lo, m
+
+    def time_mul(self, t: str, sc: Scope, d: int) -> Ex:
+        """a * k: MatIEC's __time_mul takes (int)(tv_nsec * k), defined while it fits an int:
+        a within +-TSUB, k within -4 .. 4 (tv_nsec * k < 2e9)."""
+        a = self.narrow_time(self.time_expr(sc, d - 1), TSUB)
+        k, klo, khi = self.factor(sc, d, 4)
+        p = [x * y for x in (a.lo, a.hi) for y in (klo, khi)]
+        return Ex(f"({a.text} * {k})", t, min(p), max(p))
+
+    def time_div(self, t: str, sc: Scope, d: int) -> Ex:
+        """(a * k1) / k2, k2 dividing k1 and |a * k1| < 1 s: MatIEC's __time_div divides in double
+        (tv_nsec / k2 + the seconds' fraction * 1e9), exact only for a whole multiple of k2 with no
+        seconds; the soft PLC divides integer ms (T#7ms / 2: MatIEC 3.5 ms, soft 3 ms)."""
+        k1, k2 = self.rng.choice(((2, 2), (3, 3), (4, 4), (4, 2), (2, 1), (3, 1)))
+        a = self.narrow_time(self.time_expr(sc, d - 1), 240)
+        m = max(abs(a.lo), abs(a.hi)) * k1 // k2
+        return Ex(f"(({a.text} * {k1}) / {k2})", t, -m if a.lo < 0 else 0, m if a.hi > 0 else 0)
+
+    def to_time(self, t: str, sc: Scope, d: int) -> Ex:
+        """X_TO_TIME of an integer: whole seconds (MatIEC's __int_to_time is {IN, 0})."""
+        it = self.rng.choice(("INT", "DINT", "SINT", "UDINT", "UINT", "LINT"))
+        e = self.typed(self.int_expr(it, sc, min(d - 1, 1)))
+        lo = 0 if it not in SIGNED else -5
+        return Ex(f"{it}_TO_TIME(LIMIT({f'({lo})' if lo < 0 else lo}, {e.text}, 5))", t, lo * 1000, 5000)
+
+    def time_to(self, t: str, sc: Scope, d: int) -> Ex:
+        """TIME_TO_X: whole seconds towards zero (an integer type), seconds as a double (REAL, LREAL)."""
+        a = self.time_expr(sc, d - 1)
+        if t in REALS:
+            return Ex(f"TIME_TO_{t}({a.text})", t, a.lo / 1000 - 1, a.hi / 1000 + 1)
+        lo, hi = int(a.lo / 1000), int(a.hi / 1000)
+        if t not in SIGNED and lo < 0:
+            lo, hi = INT_RANGE[t]
+        return Ex(f"TIME_TO_{t}({a.text})", t, lo, hi)
 
     # ------------------------------------------------------------ statements
     def stmts(self, sc: Scope, n: int, depth: int) -> list[str]:
@@ -689,7 +813,13 @@ class Gen:
         assert isinstance(kt, str)
         n = self.rng.choice([a.n for a in self.arrays] + [3, 4])
         style = self.rng.randrange(5)
-        if style == 0:                                  # constant bounds
+        if kt in UNSIGNED:                              # counting up, constant bounds inside the type
+            lo = self.rng.choice((0, 1, 1, 1, 2, 10, 200))
+            hi = lo + self.rng.randint(0, 4) if lo != 1 else n
+            step = self.rng.choice((1, 1, 2, 3))
+            by = f" BY {step}" if step != 1 or self.chance(0.3) else ""
+            head, bound = f"FOR {k} := {lo} TO {hi}{by} DO", (lo, hi)
+        elif style == 0:                                  # constant bounds
             head, bound = f"FOR {k} := 1 TO {n} DO", (1, n)
         elif style == 1:                                # downwards
             head, bound = f"FOR {k} := {n} TO 1 BY -1 DO", (1, n)
@@ -817,7 +947,8 @@ class Gen:
         for prefix, free, count in (("k", sc.loop_free, 3), ("c", sc.counters_free, 2)):
             for _ in range(count):
                 name = self.fresh(prefix)
-                t = self.rng.choice(("INT", "INT", "INT", "SINT", "DINT", "LINT")) if prefix == "k" else "INT"
+                t = (self.rng.choice(("INT", "INT", "INT", "SINT", "DINT", "LINT", "USINT", "UINT", "UDINT", "ULINT"))
+                     if prefix == "k" else "INT")
                 free.append(name)
                 sc.vars.append(Var(name, t, writable=False))
                 decls.append(f"{name} : {t};")
@@ -846,7 +977,7 @@ class Gen:
         """VAR_GLOBALs, read and written by blocks (VAR_EXTERNAL) and the program."""
         for _ in range(self.rng.choice((0, 1, 2, 3))):
             t = self.any_type()
-            if isinstance(t, str) and t not in ("SINT", "USINT", "BYTE") and self.chance(0.4):
+            if isinstance(t, str) and t not in ("SINT", "USINT", "BYTE", "TIME") and self.chance(0.4):
                 at = self.rng.choice(("in", "out"))
                 init = self.maybe_init(t) if at == "out" else None
                 self.globals.append(Var(self.fresh("g"), t, writable=at == "out", init=init, at=at))
@@ -946,8 +1077,26 @@ class Gen:
                     n += 1
                     if n > 120:
                         return p
-                    p.out(self.fresh("o"), lt, tmpl.format(*idx))
+                    if lt == "TIME":          # no located TIME: its seconds as a double (tv_sec + tv_nsec / 1e9)
+                        p.out(self.fresh("o"), "LREAL", f"TIME_TO_LREAL({tmpl.format(*idx)})")
+                    else:
+                        p.out(self.fresh("o"), lt, tmpl.format(*idx))
         return p
+
+
+    def gen_aux(self, name: str) -> str:
+        """A second PROGRAM, without located variables (so it may have two instances), that reads and
+        writes the globals (which the main program puts on located outputs) on tasks of its own."""
+        local = [Var(self.fresh("v"), t, init=self.maybe_init(t)) for t in
+                 (self.any_type() for _ in range(self.rng.randint(1, 4)))]
+        sc = Scope("PROGRAM", local, funcs=list(self.funcs))
+        decls = [self.var_decl(v) for v in local]
+        ext = self.externals(sc, 1.0)
+        self.loop_vars(sc, decls)
+        self.instances(sc, decls, 2)
+        body = self.with_calls(sc, [self.stmt(sc, 2) for _ in range(self.rng.randint(2, 6))])
+        return "\n".join([f"PROGRAM {name}", *section("VAR_EXTERNAL", ext), *section("VAR", decls),
+                          *indent(body), "END_PROGRAM", ""])
 
 
 def type_name(t: Type) -> str:
@@ -982,8 +1131,9 @@ class _Without(random.Random):
         return super().choice(kept if kept else seq)
 
 
-def generate(seed: int, without: tuple[str, ...] = ()) -> RandomProgram:
-    """without: elementary types the program must not use (the numba engine's test: ULINT, LWORD)."""
+def generate(seed: int, without: tuple[str, ...] = (), tasks: bool = True) -> RandomProgram:
+    """without: elementary types the program must not use (the numba engine's test: ULINT, LWORD);
+    tasks=False: one task and one PROGRAM instance, always."""
     g = Gen(_Without(seed, frozenset(without)) if without else random.Random(seed))
     parts = [g.gen_types()]
     g.gen_globals()
@@ -991,7 +1141,27 @@ def generate(seed: int, without: tuple[str, ...] = ()) -> RandomProgram:
         parts.append(g.gen_func())
     for _ in range(g.rng.randint(1, 3)):
         parts.append(g.gen_fb())
+    # several tasks and PROGRAM instances, drawn from a Random of their own (the rest of the program
+    # is what it was without them)
+    ta = _Without(seed * 7919 + 17, frozenset(without))
+    multi = ta.random() < 0.4 and tasks
+    if multi and not [v for v in g.globals if v.writable]:
+        g.globals.append(Var(g.fresh("g"), g.rng.choice(("INT", "DINT", "REAL")), init=None))
     prog = g.gen_program(seed)
+    if multi:
+        aux = Gen(ta)
+        aux.arrays, aux.structs, aux.funcs, aux.fbs, aux.globals, aux.n = g.arrays, g.structs, g.funcs, g.fbs, \
+            g.globals, g.n
+        prog.interval_ms = ta.choice((10, 10, 20))
+        prog.programs.append(aux.gen_aux(f"aux{seed}"))
+        tasks = [("main_task", prog.interval_ms)]
+        for j in range(ta.randint(1, 2)):
+            prog.tasks.append((f"task{j + 1}", ta.choice((10, 20, 30, 50)), ta.randint(0, 3)))
+            tasks.append((prog.tasks[-1][0], prog.tasks[-1][1]))
+        insts = [("instance0", "main_task", prog.name)]
+        insts += [(f"aux_{j + 1}", ta.choice(tasks)[0], f"aux{seed}") for j in range(ta.randint(1, 2))]
+        ta.shuffle(insts)
+        prog.instances = insts
     return RandomProgram(seed, "\n".join(parts) + "\n" + prog.text(), prog)
 
 
