@@ -20,7 +20,7 @@ import numpy as np
 
 from sim_plc.runtime import compiler
 from sim_plc.runtime.compiler import JIT_DECORATOR
-from sim_plc.runtime.softplc import SoftPLC, VirtualClock, _split_path
+from sim_plc.runtime.softplc import SoftPLC, VirtualClock, _split_path, due_calls
 from sim_plc.runtime.values import coerce
 from sim_plc.st.diagnostics import Diagnostic, StError
 from sim_plc.st.model import Model
@@ -286,17 +286,7 @@ class NumbaPLC(VirtualClock):
                 lines.append(f"        p{names.index(head.upper())}.{attr.upper()} = I.{f}")
             else:
                 lines.append(f"        R.G.{lv.path.upper()} = I.{f}")
-        for task in sorted(self.model.tasks, key=lambda t: t.priority):
-            period = task.interval_ms // self.tick_ms
-            ind = "        "
-            progs = [(i, inst) for i, inst in enumerate(self._progs) if inst.task is task]
-            if not progs:
-                continue
-            if period > 1:
-                lines.append(f"        if k % {period} == 0:")
-                ind += "    "
-            for i, inst in progs:
-                lines.append(f"{ind}B_{inst.pou.key}(p{i}, R)")
+        lines += due_calls(self.model, self.tick_ms, lambda i, inst: f"B_{inst.pou.key}(p{i}, R)")
         lines.append("    return 0")
         return "\n".join(lines) + "\n"
 

@@ -172,22 +172,7 @@ class SoftPLC(VirtualClock):
                     lines.append(f"        p{list(self.instances).index(owner)}.{attr} = IMG[{slot}]")
                 else:                                   # a located VAR_GLOBAL
                     lines.append(f"        G.{lv.path.upper()} = IMG[{slot}]")
-        # MatIEC's RES0_run__ runs each due instance in the order the PROGRAMs are declared, whatever
-        # their tasks' priorities (a PLC with one scan thread): `if (SLOW) {...} if (FAST) {...}`
-        any_prog = False
-        prev_task = None
-        for i, inst in enumerate(self.model.instances):
-            if inst.task is None:
-                continue
-            period = inst.task.interval_ms // self.tick_ms
-            if inst.task is not prev_task:
-                prev_task = inst.task
-                if period > 1:
-                    lines.append(f"        if k % {period} == 0:")
-            lines.append(f"{'            ' if period > 1 else '        '}B_{inst.pou.key}(p{i})")
-            any_prog = True
-        if not any_prog:
-            lines.append("        pass")
+        lines += due_calls(self.model, self.tick_ms, lambda i, inst: f"B_{inst.pou.key}(p{i})")
         self.ns["_IMAGE"] = self._image
         self.ns["_INST"] = [self.instances[i.name.upper()] for i in self.model.instances]
         exec(compile("\n".join(lines) + "\n", "<soft-plc-runner>", "exec"), self.ns)
@@ -428,6 +413,25 @@ class SoftPLC(VirtualClock):
     def snapshot(self, refs: list[str]) -> dict:
         with self.lock:
             return {r: self.get(r) for r in refs}
+
+
+def due_calls(model: Model, tick_ms: int, call) -> list[str]:
+    """The lines of a tick loop (`for k ...`, 8 spaces in) that run the due program instances as
+    MatIEC's RES0_run__ does: each in the order the PROGRAMs are declared, whatever their tasks'
+    priorities (one scan thread: `if (SLOW) {...} if (FAST) {...}`), under its task's
+    `k % period == 0`. call(i, instance) is the code that runs instance i."""
+    lines: list[str] = []
+    prev = None
+    for i, inst in enumerate(model.instances):
+        if inst.task is None:
+            continue
+        period = inst.task.interval_ms // tick_ms
+        if inst.task is not prev:
+            prev = inst.task
+            if period > 1:
+                lines.append(f"        if k % {period} == 0:")
+        lines.append(f"{'            ' if period > 1 else '        '}{call(i, inst)}")
+    return lines or ["        pass"]
 
 
 def collect_located(model: Model) -> list[LocatedVar]:

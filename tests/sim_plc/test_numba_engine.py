@@ -251,3 +251,40 @@ def test_floating_point_as_c_and_integer_division_by_zero_faults():
         plc.scan(1)
     assert nb.fault is not None and str(nb.fault) == str(py.fault) and "division by zero" in nb.fault.message
     assert nb.fault.line == 9
+
+
+TASK_ORDER = """
+PROGRAM pa
+  VAR o AT %MW0 : INT; END_VAR
+  VAR_EXTERNAL g : INT; END_VAR
+  g := g + 1; o := g;
+END_PROGRAM
+PROGRAM pb
+  VAR_EXTERNAL g : INT; END_VAR
+  g := g * 2;
+END_PROGRAM
+CONFIGURATION Config0
+  VAR_GLOBAL g : INT; END_VAR
+  RESOURCE Res0 ON PLC
+    TASK fast (INTERVAL := T#10ms, PRIORITY := 1);
+    TASK slow (INTERVAL := T#30ms, PRIORITY := 0);
+    PROGRAM i1 WITH fast : pa;
+    PROGRAM i2 WITH slow : pb;
+    PROGRAM i3 WITH fast : pb;
+  END_RESOURCE
+END_CONFIGURATION
+"""
+
+
+def test_program_instances_run_in_their_order_of_declaration_as_in_the_python_engine():
+    """As MatIEC's RES0_run__ (tests/sim_plc/test_differential.py has the case against it): each due
+    instance in the order declared, whatever its task's priority."""
+    seen = {}
+    for cls in (NumbaPLC, SoftPLC):
+        plc = cls.from_source(TASK_ORDER, "order.st")
+        out = []
+        for _ in range(6):
+            plc.scan(1)
+            out.append(plc.get("%MW0"))
+        seen[cls.__name__] = out
+    assert seen["NumbaPLC"] == seen["SoftPLC"] == [1, 5, 11, 23, 93, 187]
