@@ -383,6 +383,10 @@ class Bodies(CheckerState):
         if op in ("*", "/") and lt is TIME and isinstance(rt, Elem) and rt.category in ("INT", "REAL"):
             if rt in (ANY_INT, ANY_REAL):
                 settle(e.right, ELEMENTARY["DINT"] if rt is ANY_INT else ELEMENTARY["LREAL"])
+            if op == "/" or rt.category == "REAL":
+                self.err(e.span, f"TIME {op} {type_name(e.right.rtype)}: OpenPLC computes it to the nanosecond "
+                                 f"(T#7ms {op} {'2' if op == '/' else '0.5'} is 3.5 ms); the soft PLC holds TIME in whole "
+                                 f"milliseconds, so a fraction of a ms differs in simulation", "warning")
             return TIME
         t = self.unify(e, lt, rt)
         if t is None:

@@ -220,6 +220,10 @@ class Calls(CheckerState):
             src, dst = key.split("_TO_", 1)
             st, dt = ELEMENTARY[src], ELEMENTARY[dst]
             if self.require(vals[0], types[0], st, f"argument of {key}"):
+                if dt is TIME and st.category == "REAL":
+                    self.err(e.span, f"{key}: OpenPLC keeps the nanoseconds ({key}(0.0015) is 1.5 ms); the soft "
+                                     f"PLC holds TIME in whole milliseconds, so a fraction of a ms differs in "
+                                     f"simulation", "warning")
                 return dt
             return None
         self.err(e.span, f"{key} does not accept ({', '.join(type_name(t) for t in types)})")

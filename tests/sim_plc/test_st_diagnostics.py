@@ -232,3 +232,22 @@ END_PROGRAM
     assert "broken.st:6:3: warning: FOR s never ends: s (SINT) goes from -128 to -129" in text
     assert "broken.st:7:3: warning: FOR u never ends: u (USINT) goes from 255 to 256, outside 0..255" in text
     assert text.count("warning: FOR") == 4        # 1 TO 126 BY 3 stops at 127; EXIT, a moved variable, no run
+
+
+def test_time_arithmetic_that_keeps_nanoseconds_in_openplc_is_warned_of():
+    """MatIEC computes TIME / n, TIME * REAL and REAL_TO_TIME to the nanosecond; the soft PLC holds
+    whole milliseconds: a warning says the simulation may differ there (not for + - or * n)."""
+    model = check(parse_text("""
+PROGRAM Main
+  VAR t : TIME := T#7ms; u : TIME; r : REAL := 0.5; k : DINT := 2; END_VAR
+  u := t / k;
+  u := t * r;
+  u := REAL_TO_TIME(r);
+  u := t * k + t - T#1ms;
+END_PROGRAM
+""", "times.st"))
+    text = "\n".join(str(d) for d in model.diagnostics)
+    assert "times.st:4:8: warning: TIME / DINT: OpenPLC computes it to the nanosecond" in text
+    assert "times.st:5:8: warning: TIME * REAL: OpenPLC computes it to the nanosecond" in text
+    assert "times.st:6:8: warning: REAL_TO_TIME: OpenPLC keeps the nanoseconds" in text
+    assert text.count("nanosecond") == 3
