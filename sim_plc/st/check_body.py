@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from sim_plc.st.check_state import CheckerState
-from sim_plc.st.check_fold import stmt_bodies, fold, neg_literal
+from sim_plc.st.check_fold import fold, neg_literal, shift_of_literal, stmt_bodies
 from sim_plc.st import ast as A
 from sim_plc.st.stdfuncs import GENERIC, SELECTOR_ARGS
 from sim_plc.st.types import (ANY_INT, ANY_REAL, ELEMENTARY, ArrayT,
@@ -464,7 +464,7 @@ def bool_literal(e: A.Expr) -> bool:
     """An integer literal MatIEC takes for a BOOL: 0 or 1 in any base, unsigned (1, 0, 01, 16#1,
     2#0; not -0, 1_0 or 1 + 0), or MOVE / SEL of such (SEL's selector aside)."""
     if isinstance(e, A.Literal):
-        return e.kind == "int" and e.value in (0, 1) and not e.text.lstrip().startswith("-")
+        return e.kind == "int" and e.value in (0, 1) and not _negated(e)
     if isinstance(e, A.Unary) and e.op == "+":
         return bool_literal(e.operand)
     if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("MOVE", "SEL"):
@@ -485,15 +485,6 @@ def _leaves_or_moves(stmts: list[A.Stmt], var: str) -> bool:
         if any(_leaves_or_moves(b, var) for b in stmt_bodies(st)):
             return True
     return False
-
-
-def shift_of_literal(e: A.Expr) -> A.Expr | None:
-    """The untyped integer literal SHL / SHR / ROL / ROR shifts in e, if that is what e is: iec2c
-    gives it the bit string the context wants."""
-    if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" \
-            and e.sym.name in ("SHL", "SHR", "ROL", "ROR") and e.args and e.args[0].value.rtype is ANY_INT:
-        return e.args[0].value
-    return None
 
 
 def _negated(e: A.Expr) -> bool:

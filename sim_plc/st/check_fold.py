@@ -245,11 +245,11 @@ class Folding(CheckerState):
             self._fold_expr(e.left, generic)
             self._fold_expr(e.right, generic or time_scale)
         elif isinstance(e, A.Call):
-            if e.args and isinstance(e.sym, Callee) and e.sym.kind == "std" and e.sym.name in ("SHL", "SHR", "ROL", "ROR") \
-                    and e.args[0].value.rtype is ANY_INT:
+            if (lit := shift_of_literal(e)) is not None:
                 # (this walk sees every typed expression) a shifted literal no context made a bit string
-                self.err(e.args[0].value.span, f"{e.sym.name} needs a typed first argument (e.g. WORD#16#00FF) "
-                                               f"or a bit string where it is used (w := {e.sym.name}(1, k))")
+                name = e.name.upper()
+                self.err(lit.span, f"{name} needs a typed first argument (e.g. WORD#16#00FF) "
+                                   f"or a bit string where it is used (w := {name}(1, k))")
                 return
             for a in e.args:
                 self._fold_expr(a.value, False)
@@ -301,6 +301,15 @@ def _stmt_exprs(s: A.Stmt) -> list[A.Expr]:
     if isinstance(s, (A.While, A.Repeat)):
         return [s.cond]
     return []
+
+
+def shift_of_literal(e: A.Expr) -> A.Expr | None:
+    """The untyped integer literal SHL / SHR / ROL / ROR shifts in e, if that is what e is: iec2c
+    gives it the bit string the context wants (check_body), or refuses it where none does."""
+    if isinstance(e, A.Call) and isinstance(e.sym, Callee) and e.sym.kind == "std" \
+            and e.sym.name in ("SHL", "SHR", "ROL", "ROR") and e.args and e.args[0].value.rtype is ANY_INT:
+        return e.args[0].value
+    return None
 
 
 def stmt_bodies(s: A.Stmt) -> list[list[A.Stmt]]:
