@@ -1030,9 +1030,9 @@ class _Gen:
         t = e.rtype
         at = vals[0].rtype if vals else None
         if key == "ABS" and isinstance(t, Elem) and t.category == "REAL":
-            x = self.new_tmp()          # as C's op < 0 ? -op : op: -0.0 and a NaN keep their sign
-            if self.jit:
+            if self.jit:                # as C's op < 0 ? -op : op: -0.0 and a NaN keep their sign
                 return f"cabs({codes[0]})"
+            x = self.new_tmp()
             return f"(-{x} if ({x} := {codes[0]}) < 0 else {x})"
         if key == "ABS":            # C's ABS returns its type: ABS(INT#-32768) is -32768 again
             wrapped = isinstance(t, Elem) and t.category == "INT" and t.signed and t is not ANY_INT

@@ -20,7 +20,7 @@ import numpy as np
 
 from sim_plc.runtime import compiler
 from sim_plc.runtime.compiler import JIT_DECORATOR
-from sim_plc.runtime.softplc import SoftPLC, VirtualClock, _split_path, due_calls
+from sim_plc.runtime.softplc import SoftPLC, VirtualClock, _split_path, array_offsets, due_calls
 from sim_plc.runtime.values import coerce
 from sim_plc.st.diagnostics import Diagnostic, StError
 from sim_plc.st.model import Model
@@ -52,8 +52,7 @@ def available() -> str | None:
 class _Layout:
     """numpy dtypes of the model's types, refusing what the numba engine does not hold."""
 
-    def __init__(self, model: Model):
-        self.model = model
+    def __init__(self) -> None:
         self.cache: dict[int, np.dtype] = {}
 
     def refuse(self, what: str, decl) -> None:
@@ -108,8 +107,6 @@ def _fields(t):
         return [(v.key, v.type) for v in _stored(t.pou)]
     if isinstance(t, StructT):
         return [(k, f.type) for k, f in t.fields.items()]
-    if t is None:
-        raise TypeError("no fields")
     return [(v.key, v.type) for v in t]        # a list of VarInfo: the globals
 
 
@@ -221,12 +218,11 @@ class NumbaPLC(VirtualClock):
             raise RuntimeError(f"engine numba: {why}")
         self.py, self.model = py, py.model
         self.tick_ms = py.tick_ms
-        layout = _Layout(self.model)
+        layout = _Layout()
         self._progs = list(self.model.instances)
-        globals_t = [v for v in self.model.globals.values()]
-        self._globals_t = globals_t
+        self._globals_t = list(self.model.globals.values())
         self.root_dtype = _shared(np.dtype([("NOW", np.int64),
-                                    ("G", layout._record(-1, [(v.key, v.type, v.decl) for v in globals_t])),
+                                    ("G", layout._record(-1, [(v.key, v.type, v.decl) for v in self._globals_t])),
                                     *[(f"P{i}", layout.pou(inst.pou)) for i, inst in enumerate(self._progs)]]))
         self._located = py.located()
         inputs = [lv for lv in self._located if lv.direction == "input"]
@@ -390,7 +386,7 @@ class NumbaPLC(VirtualClock):
         for step in rest:
             if isinstance(step, str):
                 k = step.upper()
-                fields = dict(_fields(t) if t is not None else [(v.key, v.type) for v in self._globals_t])
+                fields = dict(_fields(t if t is not None else self._globals_t))
                 if k not in fields:
                     raise KeyError(f"{ref}: {type_name(t) if t is not None else 'the configuration'} has no variable {step}")
                 view, t = view[k], fields[k]
@@ -399,14 +395,7 @@ class NumbaPLC(VirtualClock):
                     idx = (0,)
                     view = view.reshape((1,) + view.shape)
             else:
-                if not isinstance(t, ArrayT) or len(step) != len(t.dims):
-                    raise KeyError(f"{ref}: not an array of {len(step)} dimension(s)")
-                offs = []
-                for i, (lo, hi) in zip(step, t.dims):
-                    if not lo <= i <= hi:
-                        raise KeyError(f"{ref}: index {i} outside {lo}..{hi}")
-                    offs.append(i - lo)
-                idx = (0, *offs)
+                idx = (0, *array_offsets(ref, t, step))
                 t = t.elem
         if not isinstance(t, (Elem, EnumT)):
             raise KeyError(f"{ref} is not an elementary variable")

@@ -376,15 +376,7 @@ class SoftPLC(VirtualClock):
                 last = ("attr", prev_get, k)
                 cur_t = nt
             else:
-                if not isinstance(cur_t, ArrayT):
-                    raise KeyError(f"{ref}: {type_name(cur_t)} is not an array")
-                if len(step) != len(cur_t.dims):
-                    raise KeyError(f"{ref}: array has {len(cur_t.dims)} dimension(s)")
-                offs = []
-                for i, (lo, hi) in zip(step, cur_t.dims):
-                    if not lo <= i <= hi:
-                        raise KeyError(f"{ref}: index {i} outside {lo}..{hi}")
-                    offs.append(i - lo)
+                offs = array_offsets(ref, cur_t, step)
                 for o in offs[:-1]:
                     prev_get = (lambda pg=prev_get, o=o: pg()[o])
                 getter = (lambda pg=prev_get, o=offs[-1]: pg()[o])
@@ -413,6 +405,21 @@ class SoftPLC(VirtualClock):
     def snapshot(self, refs: list[str]) -> dict:
         with self.lock:
             return {r: self.get(r) for r in refs}
+
+
+def array_offsets(ref: str, t, indices: tuple) -> list[int]:
+    """The 0-based offsets of the ST indices of a path (ref) into t, which must be an ARRAY of
+    that many dimensions with each index inside its bounds."""
+    if not isinstance(t, ArrayT):
+        raise KeyError(f"{ref}: {type_name(t)} is not an array")
+    if len(indices) != len(t.dims):
+        raise KeyError(f"{ref}: array has {len(t.dims)} dimension(s)")
+    offs = []
+    for i, (lo, hi) in zip(indices, t.dims):
+        if not lo <= i <= hi:
+            raise KeyError(f"{ref}: index {i} outside {lo}..{hi}")
+        offs.append(i - lo)
+    return offs
 
 
 def due_calls(model: Model, tick_ms: int, call) -> list[str]:
