@@ -207,7 +207,7 @@ def test_the_build_is_cached_outside_the_checkout(engines):
     d = jit.cache_dir()
     modules = sorted(p.name for p in d.glob("sprayer_bodies_*.py"))
     assert modules and any(d.rglob("*.nbi"))            # numba's index of the cached machine code
-    assert not str(d.resolve()).startswith(str(jit.Path(__file__).resolve().parents[2]))
+    assert not d.resolve().is_relative_to(jit.Path(__file__).resolve().parents[2])     # (a path, not a prefix)
     assert np.dtype(nb.root_dtype).itemsize > 1000
 
 
